@@ -6,10 +6,9 @@ from typing import Annotated
 
 from fastapi import APIRouter, Header, Query
 from fastapi.responses import JSONResponse, StreamingResponse
-from pydantic import AwareDatetime
 
 from app.deps import RuntimeDep, SessionDep
-from app.schemas.common import ERROR_RESPONSES
+from app.schemas.common import ERROR_RESPONSES, UtcSafeDatetime
 from app.schemas.passages import (
     ListFormat,
     PassageBatchIn,
@@ -22,6 +21,9 @@ from app.services import passages as service
 from app.vocab import Verdict
 
 router = APIRouter(prefix="/v1/passages", tags=["passages"], responses=ERROR_RESPONSES)
+_WINDOW = " (ISO 8601 with zone; 1970-01-01T00:00:00Z to 9999-12-30T23:59:59Z in UTC)"
+_SINCE = "passed_at >= since" + _WINDOW
+_UNTIL = "passed_at < until" + _WINDOW
 
 
 @router.post(
@@ -53,8 +55,8 @@ def list_passages(
     session: SessionDep,
     rt: RuntimeDep,
     bridge_id: Annotated[str | None, Query(max_length=64)] = None,
-    since: Annotated[AwareDatetime | None, Query(description="passed_at >= since")] = None,
-    until: Annotated[AwareDatetime | None, Query(description="passed_at < until")] = None,
+    since: Annotated[UtcSafeDatetime | None, Query(description=_SINCE)] = None,
+    until: Annotated[UtcSafeDatetime | None, Query(description=_UNTIL)] = None,
     verdict: Verdict | None = None,
     cursor: Annotated[str | None, Query(max_length=64)] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,

@@ -5,10 +5,10 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Literal
 
-from pydantic import AwareDatetime, BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field
 
 from app.schemas.bridges import BRIDGE_ID_PATTERN, DEFAULT_BRIDGE_ID
-from app.schemas.common import StrictModel, with_examples
+from app.schemas.common import StrictModel, UtcSafeDatetime, with_examples
 from app.vocab import Verdict
 
 #: Hard cap of the batch schema; the settings may lower it.
@@ -27,8 +27,10 @@ class PassageIn(StrictModel):
     """One train passage to evaluate and log."""
 
     bridge_id: str = Field(pattern=BRIDGE_ID_PATTERN)
-    passed_at: AwareDatetime | None = Field(
-        None, description="Time of the passage (ISO 8601 with zone); default: time received."
+    passed_at: UtcSafeDatetime | None = Field(
+        None,
+        description="Time of the passage (ISO 8601 with zone), between 1970-01-01T00:00:00Z "
+        "and 9999-12-30T23:59:59Z after conversion to UTC; default: time received.",
     )
     speed_kmh: float = Field(gt=0, le=600, description="Train speed, km/h.")
     carbody_mass_kg: float | None = Field(

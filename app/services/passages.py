@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import hashlib
 import json
+import re
 import uuid
 from collections.abc import Iterator, Sequence
 from datetime import UTC, datetime
@@ -135,6 +136,11 @@ async def record(rt: Runtime, reqs: Sequence[PassageIn]) -> tuple[list[dict[str,
     raise Conflict("client_passage_id stored concurrently by another request; retry")
 
 
+#: Largest row number a cursor may carry (SQLite INTEGER is a signed 64-bit int).
+MAX_CURSOR_SEQ = 2**63 - 1
+_CURSOR = re.compile(r"s(0|[1-9][0-9]{0,18})")
+
+
 def encode_cursor(seq: int) -> str:
     """Opaque cursor for the row after ``seq``."""
     return base64.urlsafe_b64encode(f"s{seq}".encode()).decode().rstrip("=")
@@ -146,15 +152,17 @@ def decode_cursor(cursor: str) -> int:
     Raises
     ------
     InvalidInput
-        Not a cursor this service issued.
+        Not a cursor this service issued: not ``s<seq>`` in base64, or ``seq`` not an
+        ASCII decimal in [0, 2**63 - 1] (larger ones overflow SQLite's integer).
     """
     try:
-        raw = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4)).decode()
-        if not raw.startswith("s"):
-            raise ValueError(raw)
-        return int(raw[1:])
+        raw = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4)).decode("ascii")
     except (ValueError, UnicodeDecodeError):
-        raise InvalidInput("cursor: not a cursor issued by this service") from None
+        raw = ""
+    match = _CURSOR.fullmatch(raw)
+    if match is None or int(match[1]) > MAX_CURSOR_SEQ:
+        raise InvalidInput("cursor: not a cursor issued by this service")
+    return int(match[1])
 
 
 def _query(

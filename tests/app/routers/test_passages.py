@@ -200,3 +200,63 @@ def test_csv_export(client: TestClient) -> None:
         assert float(row["characteristic_quantile"]) == answer["characteristic_quantile"]
     via_accept = client.get("/v1/passages", headers={"Accept": "text/csv"})
     assert via_accept.text == resp.text
+
+
+#: passed_at / since / until are refused outside this UTC window (converting the edges of
+#: Python's datetime range to UTC overflowed into a 500).
+UTC_RANGE = "Input should lie between 1970-01-01T00:00:00Z and 9999-12-30T23:59:59Z " \
+            "after conversion to UTC"
+
+
+@pytest.mark.parametrize("passed_at", ["9999-12-31T23:59:59-23:59", "0001-01-01T00:00:00+01:00",
+                                       "1969-12-31T23:59:59Z", "9999-12-31T00:00:00Z"])
+def test_passed_at_outside_the_utc_range_is_422(client: TestClient, passed_at: str) -> None:
+    resp = client.post("/v1/passages", json={**BODY, "passed_at": passed_at})
+    assert resp.status_code == 422, resp.text
+    assert resp.json()["detail"] == f"passed_at: {UTC_RANGE}"
+    batch = client.post("/v1/passages/batch", json={"passages": [{**BODY, "passed_at": passed_at}]})
+    assert batch.status_code == 422
+    assert batch.json()["detail"] == f"passages.0.passed_at: {UTC_RANGE}"
+
+
+def test_passed_at_at_the_edges_of_the_utc_range_is_stored(client: TestClient) -> None:
+    for passed_at, stored in [("1970-01-01T01:00:00+01:00", "1970-01-01T00:00:00Z"),
+                              ("9999-12-30T23:59:59Z", "9999-12-30T23:59:59Z")]:
+        resp = client.post("/v1/passages", json={**BODY, "passed_at": passed_at})
+        assert resp.status_code == 201, resp.text
+        assert resp.json()["passed_at"] == stored
+    assert len(client.get("/v1/passages").json()["items"]) == 2
+
+
+@pytest.mark.parametrize(("name", "value"), [("since", "9999-12-31T23:59:59-23:59"),
+                                             ("until", "0001-01-01T00:00:00+23:59")])
+def test_since_until_outside_the_utc_range_is_422(
+    client: TestClient, name: str, value: str
+) -> None:
+    for fmt in ("json", "csv"):
+        resp = client.get("/v1/passages", params={name: value, "format": fmt})
+        assert resp.status_code == 422, resp.text
+        assert resp.json()["detail"] == f"query.{name}: {UTC_RANGE}"
+
+
+@pytest.mark.parametrize("cursor", [
+    "czk5OTk5OTk5OTk5OTk5OTk5OTk5",  # "s99999999999999999999": more than SQLite's int64
+    "cy0x",  # "s-1"
+    "cyAx",  # "s 1"
+    "czFfMA",  # "s1_0"
+])
+def test_cursor_out_of_range_is_422_before_streaming(client: TestClient, cursor: str) -> None:
+    client.post("/v1/passages", json=BODY)
+    for fmt in ("json", "csv"):
+        resp = client.get("/v1/passages", params={"cursor": cursor, "format": fmt})
+        assert resp.status_code == 422, resp.text
+        assert resp.json()["detail"] == "cursor: not a cursor issued by this service"
+
+
+def test_largest_valid_cursor_gives_an_empty_page(client: TestClient) -> None:
+    client.post("/v1/passages", json=BODY)
+    from app.services.passages import encode_cursor
+
+    resp = client.get("/v1/passages", params={"cursor": encode_cursor(2**63 - 1)})
+    assert resp.status_code == 200 and resp.json() == {"items": [], "next_cursor": None}
+
