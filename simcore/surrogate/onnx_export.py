@@ -1,34 +1,64 @@
-"""ONNX graph of one or more tanh networks (float64, dynamic batch, scaling inside).
+"""ONNX export under the artifact contract, through skl2onnx and the project's converters.
 
 The graph follows ``docs/model_artifact.md``: input ``features`` ``[N, d]``, output
-``responses`` ``[N, k]``, both ``tensor(double)``. The k networks share the input scaling
-(they are trained on the same features), so the graph is
-
-.. math::
-
-    \\tilde x = (x - x_{min}) g_x - 1, \\quad
-    \\tilde y = \\tanh(\\tilde x W_1 + b_1) W_2 + b_2, \\quad
-    y = (\\tilde y + 1) / g_y + y_{min},
-
-with the hidden layers of all networks side by side in :math:`W_1` ``[d, k h]`` and
-:math:`W_2` ``[k h, k]`` block-diagonal, so every output equals its own network's prediction.
+``responses`` ``[N, k]``, both ``tensor(double)``, opset 17, IR version 8. It is written by
+:func:`skl2onnx.to_onnx` with the converters of :mod:`simcore.surrogate.onnx_converters`, so
+each output column evaluates the same operations as its own estimator's prediction (for a tanh
+network: input scaling, hidden layer, output layer, de-scaling, see
+:func:`~simcore.surrogate.onnx_converters.add_tanh_network`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-import numpy as np
 import onnx
-from onnx import TensorProto, helper, numpy_helper
+import skl2onnx
+from skl2onnx.common.data_types import DoubleTensorType
+from sklearn.base import BaseEstimator
 
 from simcore.surrogate.network import TanhNetwork
+from simcore.surrogate.onnx_converters import TanhNetworkStack
 
 INPUT_NAME = "features"
 OUTPUT_NAME = "responses"
 OPSET = 17
 #: ONNX IR version matching opset 17, readable by every onnxruntime >= 1.13.
 IR_VERSION = 8
+
+
+def to_onnx_model(
+    estimator: BaseEstimator | TanhNetworkStack, graph_name: str = "surrogate"
+) -> onnx.ModelProto:
+    """ONNX model of a fitted estimator, with the artifact's names, opset and IR version.
+
+    Parameters
+    ----------
+    estimator : estimator or TanhNetworkStack
+        A fitted estimator with a converter registered by
+        :mod:`simcore.surrogate.onnx_converters` (or by another module), taking
+        ``n_features_in_`` raw float64 features.
+    graph_name : str
+        Name stored in the graph.
+
+    Returns
+    -------
+    onnx.ModelProto
+        Input ``features`` ``[N, d]``, output ``responses`` ``[N, k]``, float64, checked with
+        ``onnx.checker.check_model(..., full_check=True)``.
+    """
+    model = skl2onnx.to_onnx(
+        estimator,
+        initial_types=[(INPUT_NAME, DoubleTensorType([None, estimator.n_features_in_]))],
+        final_types=[(OUTPUT_NAME, None)],
+        target_opset=OPSET,
+        name=graph_name,
+    )
+    model.ir_version = IR_VERSION
+    for value in (*model.graph.input, *model.graph.output):
+        value.type.tensor_type.shape.dim[0].dim_param = "N"  # the dynamic batch, named
+    onnx.checker.check_model(model, full_check=True)
+    return model
 
 
 def build_onnx_model(
@@ -39,70 +69,13 @@ def build_onnx_model(
     Parameters
     ----------
     networks : sequence of TanhNetwork
-        One network per output, in output order, all with the same input scaling.
+        One network per output, in output order, all with the same number of inputs.
     graph_name : str
         Name stored in the graph.
 
     Raises
     ------
     ValueError
-        If there is no network or the networks' input scalings differ.
+        If there is no network or the networks' input widths differ.
     """
-    if not networks:
-        raise ValueError("at least one network is needed")
-    first = networks[0].x_scaling
-    for net in networks[1:]:
-        same = np.array_equal(net.x_scaling.data_min, first.data_min) and np.array_equal(
-            net.x_scaling.data_max, first.data_max
-        )
-        if not same:
-            raise ValueError("all networks must share the same input scaling")
-    n_features = first.data_min.size
-    w1 = np.hstack([net.w1.T for net in networks])
-    b1 = np.concatenate([net.b1 for net in networks])
-    w2 = np.zeros((b1.size, len(networks)))
-    start = 0
-    for column, net in enumerate(networks):
-        w2[start : start + net.n_hidden, column] = net.w2
-        start += net.n_hidden
-    constants = {
-        "x_min": first.data_min,
-        "x_gain": first.gain,
-        "one": np.array(1.0),
-        "w1": w1,
-        "b1": b1,
-        "w2": w2,
-        "b2": np.array([net.b2 for net in networks]),
-        "y_gain": np.concatenate([net.y_scaling.gain for net in networks]),
-        "y_min": np.concatenate([net.y_scaling.data_min for net in networks]),
-    }
-    initializers = [
-        numpy_helper.from_array(np.asarray(value, dtype=np.float64), name)
-        for name, value in constants.items()
-    ]
-    nodes = [
-        helper.make_node("Sub", [INPUT_NAME, "x_min"], ["x_shift"]),
-        helper.make_node("Mul", ["x_shift", "x_gain"], ["x_gained"]),
-        helper.make_node("Sub", ["x_gained", "one"], ["x_scaled"]),
-        helper.make_node("MatMul", ["x_scaled", "w1"], ["z_lin"]),
-        helper.make_node("Add", ["z_lin", "b1"], ["z"]),
-        helper.make_node("Tanh", ["z"], ["hidden"]),
-        helper.make_node("MatMul", ["hidden", "w2"], ["y_lin"]),
-        helper.make_node("Add", ["y_lin", "b2"], ["y_scaled"]),
-        helper.make_node("Add", ["y_scaled", "one"], ["y_shift"]),
-        helper.make_node("Div", ["y_shift", "y_gain"], ["y_ranged"]),
-        helper.make_node("Add", ["y_ranged", "y_min"], [OUTPUT_NAME]),
-    ]
-    graph = helper.make_graph(
-        nodes,
-        graph_name,
-        [helper.make_tensor_value_info(INPUT_NAME, TensorProto.DOUBLE, ["N", n_features])],
-        [helper.make_tensor_value_info(OUTPUT_NAME, TensorProto.DOUBLE, ["N", len(networks)])],
-        initializer=initializers,
-    )
-    model = helper.make_model(
-        graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="simcore"
-    )
-    model.ir_version = IR_VERSION
-    onnx.checker.check_model(model, full_check=True)
-    return model
+    return to_onnx_model(TanhNetworkStack(tuple(networks)), graph_name)
