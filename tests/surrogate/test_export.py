@@ -10,6 +10,9 @@ import pytest
 
 from simcore.montecarlo.schema import DEFAULT_FEATURES
 from simcore.surrogate.artifact import ArtifactExistsError, write_artifact
+from simcore.surrogate.network import TanhNetwork
+from simcore.surrogate.onnx_export import build_onnx_model
+from simcore.surrogate.scaling import MinMaxScaling
 from simcore.surrogate.training import train_surrogate
 
 CARD_KEYS = {
@@ -107,3 +110,29 @@ def test_existing_version_is_never_touched(trained, tmp_path) -> None:
     assert leftovers == [], f"no staging directories left behind: {leftovers}"
     with pytest.raises(ValueError, match="plain directory name"):
         write_artifact(trained, tmp_path, "test-bridge", "../escape")
+
+
+def _network(n_inputs: int, offset: float) -> TanhNetwork:
+    """A 2-hidden-neuron network with its own input and target scaling."""
+    x_scaling = MinMaxScaling(np.full(n_inputs, offset), np.full(n_inputs, offset + 2.0))
+    y_scaling = MinMaxScaling(np.array([offset]), np.array([3.0 * offset + 1.0]))
+    w1 = np.linspace(-1.0, 1.0, 2 * n_inputs).reshape(2, n_inputs)
+    return TanhNetwork(x_scaling, y_scaling, w1, np.array([0.1, -0.2]), np.array([0.7, -0.4]), 0.05)
+
+
+def test_networks_with_their_own_scalings_share_one_graph() -> None:
+    networks = [_network(3, 1.0), _network(3, 5.0)]
+    model = build_onnx_model(networks, graph_name="pair")
+    assert model.graph.name == "pair", "graph name stored"
+    session = ort.InferenceSession(model.SerializeToString())
+    x = np.random.default_rng(1).uniform(0.0, 8.0, size=(50, 3))
+    got = session.run(["responses"], {"features": x})[0]
+    expected = np.column_stack([net.predict(x) for net in networks])
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=0, err_msg="column = its network")
+
+
+def test_build_onnx_model_refuses_inconsistent_networks() -> None:
+    with pytest.raises(ValueError, match="at least one network"):
+        build_onnx_model([])
+    with pytest.raises(ValueError, match="same number of inputs"):
+        build_onnx_model([_network(3, 1.0), _network(4, 1.0)])
