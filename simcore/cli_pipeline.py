@@ -51,6 +51,26 @@ def _envelope(items: Sequence[str]) -> dict[str, tuple[float, float]]:
     return envelope
 
 
+def _points(path: str | None) -> tuple[dict[str, float], ...]:
+    """Check points of the points plan: a JSON list of objects with the four parameters."""
+    if path is None:
+        return ()
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ValueError(f"cannot read {path}: {exc.strerror}") from exc
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path} is not valid JSON: {exc.msg} at line {exc.lineno}") from exc
+    if not isinstance(data, list) or not all(isinstance(p, dict) for p in data):
+        raise ValueError(f"{path} must hold a JSON list of objects")
+    try:
+        return tuple({name: float(p[name]) for name in PARAMETER_COLUMNS} for p in data)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(
+            f"{path}: every point needs numbers {', '.join(PARAMETER_COLUMNS)} ({exc})"
+        ) from None
+
+
 def _columns(text: str, choices: dict[str, tuple[str, ...]] | None = None) -> list[str]:
     if choices and text in choices:
         return list(choices[text])
@@ -69,7 +89,12 @@ def cmd_generate(args: argparse.Namespace) -> dict[str, Any]:
         except ConfigError as exc:
             raise ValueError(str(exc)) from exc
     spec = PlanSpec(
-        args.plan, args.n_samples, args.seed, args.design, envelope=_envelope(args.envelope)
+        args.plan,
+        args.n_samples,
+        args.seed,
+        args.design,
+        envelope=_envelope(args.envelope),
+        points=_points(args.points),
     )
     result = run_campaign(
         spec,
@@ -158,6 +183,11 @@ def add_pipeline_commands(subparsers: argparse._SubParsersAction) -> None:
         default=[],
         metavar="NAME=MIN:MAX",
         help="envelope bounds (repeatable), e.g. speed_kmh=200:380",
+    )
+    gen.add_argument(
+        "--points",
+        help="points plan: JSON list of {elastic_modulus_pa, damping_ratio, carbody_mass_kg, "
+        "speed_kmh}; n-samples / len(points) seeds each",
     )
     gen.add_argument("--workers", type=int, help="local processes (default: all cores)")
     gen.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")

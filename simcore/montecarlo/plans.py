@@ -1,4 +1,5 @@
-"""Sampling plans: the paper's Table 3, a space-filling operating envelope, and a scatter plan.
+"""Sampling plans: the paper's Table 3, a space-filling operating envelope, a scatter plan and a
+list of check points (each repeated over irregularity seeds).
 
 Every sample ``i`` of a campaign with seed ``s`` owns the numpy seed sequence
 ``SeedSequence(s, spawn_key=(i,))`` (what ``SeedSequence(s).spawn(n)[i]`` gives): its random
@@ -17,9 +18,9 @@ from scipy.stats import qmc
 
 from simcore.montecarlo.schema import PARAMETER_COLUMNS
 
-Plan = Literal["table3", "envelope", "scatter"]
+Plan = Literal["table3", "envelope", "scatter", "points"]
 Design = Literal["lhs", "sobol"]
-PLANS: tuple[str, ...] = ("table3", "envelope", "scatter")
+PLANS: tuple[str, ...] = ("table3", "envelope", "scatter", "points")
 
 #: Paper Table 3: (mean, std) of the normal variables and (min, max) of the car-body mass.
 TABLE3: dict[str, tuple[str, float, float]] = {
@@ -62,11 +63,12 @@ class PlanSpec:
 
     Attributes
     ----------
-    plan : {"table3", "envelope", "scatter"}
-        Table 3 distributions; a Latin hypercube / Sobol design over ``envelope``; or ``point``
-        fixed with only the irregularity seed varying (irreducible scatter).
+    plan : {"table3", "envelope", "scatter", "points"}
+        Table 3 distributions; a Latin hypercube / Sobol design over ``envelope``; ``point``
+        fixed with only the irregularity seed varying (irreducible scatter); or every entry of
+        ``points`` repeated over ``n_samples / len(points)`` irregularity seeds.
     n_samples : int
-        Number of samples.
+        Number of samples (a multiple of ``len(points)`` for the points plan).
     seed : int
         Campaign seed (non-negative).
     design : {"lhs", "sobol"}
@@ -76,6 +78,8 @@ class PlanSpec:
         [min, max] per parameter for the envelope plan.
     point : dict of str to float
         Fixed parameters of the scatter plan.
+    points : tuple of dict of str to float
+        Parameter sets of the points plan; sample ``i`` uses ``points[i // n_seeds]``.
     """
 
     plan: Plan
@@ -86,6 +90,7 @@ class PlanSpec:
         default_factory=lambda: dict(DEFAULT_ENVELOPE)
     )
     point: Mapping[str, float] = field(default_factory=lambda: dict(DEFAULT_POINT))
+    points: tuple[Mapping[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         if self.plan not in PLANS:
@@ -98,12 +103,27 @@ class PlanSpec:
             low, high = self.envelope[name]
             if not low < high:
                 raise ValueError(f"envelope {name}: min {low} must be below max {high}")
+        if self.plan == "points":
+            if not self.points or self.n_samples % len(self.points):
+                raise ValueError("the points plan needs points and n_samples a multiple of them")
+            for k, values in enumerate(self.points):
+                missing = [name for name in PARAMETER_COLUMNS if name not in values]
+                if missing or not all(float(values[n]) > 0 for n in PARAMETER_COLUMNS):
+                    raise ValueError(
+                        f"points[{k}] needs positive {', '.join(PARAMETER_COLUMNS)}"
+                    )
+
+    @property
+    def seeds_per_point(self) -> int:
+        """Irregularity seeds of each entry of ``points`` (points plan)."""
+        return self.n_samples // max(1, len(self.points))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description (recorded in the dataset sidecar)."""
         data = asdict(self)
         data["envelope"] = {k: list(v) for k, v in self.envelope.items()}
         data["point"] = dict(self.point)
+        data["points"] = [dict(p) for p in self.points]
         if self.plan == "table3":
             data["distributions"] = {k: list(v) for k, v in TABLE3.items()}
         return data
@@ -149,6 +169,9 @@ def make_samples(spec: PlanSpec) -> list[Sample]:
             values = _table3_draw(rng)
         elif design_points is not None:
             values = dict(zip(PARAMETER_COLUMNS, map(float, design_points[i]), strict=True))
+        elif spec.plan == "points":
+            chosen = spec.points[i // spec.seeds_per_point]
+            values = {name: float(chosen[name]) for name in PARAMETER_COLUMNS}
         else:
             values = {name: float(spec.point[name]) for name in PARAMETER_COLUMNS}
         samples.append(Sample(sample_id=i, irregularity_seed=irregularity_seed, **values))

@@ -1,0 +1,249 @@
+r"""Predictive surrogate: the distribution of every response of one passage, not one number.
+
+Online, the irregularity sample of a passage is unknown, so a response :math:`y` of one
+passage is a random variable for given inputs :math:`x = (E, \zeta, M_c, v)`. Each output is
+modelled as lognormal,
+
+.. math::
+
+    \ln y = \mu(x) + \sigma_a(x)\,\varepsilon, \qquad \varepsilon \sim N(0, 1),
+
+    \mu(x) = \ln y_{ref}(x) + \beta_0 + \beta^T \ln u_c + n_\mu(u_c),
+    \qquad \ln \sigma_a^2(x) = n_\sigma(u_c) + \ln 2 + \gamma_E,
+
+with :math:`y_{ref}` and the physics inputs :math:`u = (K, \zeta, M_c, v)` of
+:mod:`simcore.surrogate.physics` (:math:`u_c` the columns the output uses), a power law
+:math:`\beta` fitted by least squares (it carries the trend beyond the data, so no output
+saturates), and two Bayesian-regularised tanh networks: :math:`n_\mu` on the residual of the
+power law and :math:`n_\sigma` on the log squared residual of :math:`n_\mu`
+(:math:`E[\ln \chi^2_1] = -\ln 2 - \gamma_E`, hence the offset; Harvey 1976).
+The surrogate's own error :math:`\sigma_e` (log scale, one number per output) is what the
+held-out residuals show beyond :math:`\sigma_a` (:meth:`PredictiveSurrogate.calibrate`).
+The predictive distribution of one passage is lognormal with location :math:`\mu` and scale
+:math:`\sigma = \sqrt{\sigma_a^2 + \sigma_e^2}`; the expected response over irregularity
+samples is :math:`\exp(\mu + \sigma_a^2 / 2)`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy import special
+from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from simcore.montecarlo.schema import DEFAULT_OUTPUTS
+from simcore.surrogate.bayesian import BayesianRegularizationRegressor
+from simcore.surrogate.network import FloatArray, TanhNetwork
+from simcore.surrogate.physics import (
+    REFERENCE_INPUTS,
+    PhysicsScaling,
+    ReferenceKind,
+    reference_kind,
+)
+
+#: :math:`-E[\ln \chi^2_1] = \ln 2 + \gamma_E`: offset of the log-variance regression.
+LOG_CHI2_OFFSET = float(np.log(2.0) + np.euler_gamma)
+#: Normal quantile of the two-sided 90 % interval.
+Z_95 = float(special.ndtri(0.95))
+
+
+@dataclass(frozen=True)
+class OutputModel:
+    """The fitted pieces of one output (see the module docstring).
+
+    Attributes
+    ----------
+    name : str
+        Output column.
+    kind : ReferenceKind
+        Normalisation of the output.
+    columns : tuple of int
+        Columns of the physics inputs :math:`u` the networks and the power law see.
+    power_law : ndarray, shape (len(columns) + 1,)
+        :math:`(\\beta_0, \\beta)`.
+    mean : TanhNetwork
+        :math:`n_\\mu` on :math:`u_c`.
+    log_variance : TanhNetwork
+        :math:`n_\\sigma` on :math:`u_c`.
+    """
+
+    name: str
+    kind: ReferenceKind
+    columns: tuple[int, ...]
+    power_law: FloatArray
+    mean: TanhNetwork
+    log_variance: TanhNetwork
+
+
+@dataclass(frozen=True)
+class PredictiveDistribution:
+    """Lognormal predictive distribution of one passage per sample and output ``(n, k)``.
+
+    Attributes
+    ----------
+    log_location : ndarray
+        :math:`\\mu` (log of the output's unit).
+    log_scale_passage : ndarray
+        :math:`\\sigma_a`, the irregularity scatter of one passage.
+    log_scale : ndarray
+        :math:`\\sigma = \\sqrt{\\sigma_a^2 + \\sigma_e^2}`, with the surrogate's error.
+    """
+
+    log_location: FloatArray
+    log_scale_passage: FloatArray
+    log_scale: FloatArray
+
+    @property
+    def expected(self) -> FloatArray:
+        """Expected response over irregularity samples, :math:`e^{\\mu + \\sigma_a^2/2}`."""
+        return np.exp(self.log_location + 0.5 * self.log_scale_passage**2)
+
+    def quantile(self, q: float) -> FloatArray:
+        """Quantile ``q`` of one passage's response (with the surrogate's error)."""
+        return np.exp(self.log_location + float(special.ndtri(q)) * self.log_scale)
+
+
+class PredictiveSurrogate(RegressorMixin, BaseEstimator):
+    """Physics-normalised lognormal surrogate of every output (module docstring).
+
+    Parameters
+    ----------
+    physics : PhysicsScaling or None
+        Closed-form constants of the bridge and train; ``None`` takes the paper's bridge and
+        train (the config defaults).
+    outputs : sequence of str
+        Output names, in the column order of the targets given to :meth:`fit`.
+    hidden : int
+        Hidden neurons of each mean network.
+    variance_hidden : int
+        Hidden neurons of each log-variance network.
+    max_epochs : int
+        Epoch cap of every network.
+    random_state : int or None
+        Seeds the networks' initial weights (output ``j`` uses ``random_state + 2 j``).
+
+    Attributes
+    ----------
+    physics_ : PhysicsScaling
+    models_ : list of OutputModel
+    surrogate_log_std_ : ndarray, shape (k,)
+        :math:`\\sigma_e` per output (zero until :meth:`calibrate`).
+    """
+
+    def __init__(
+        self,
+        physics: PhysicsScaling | None = None,
+        outputs: Sequence[str] = DEFAULT_OUTPUTS,
+        hidden: int = 10,
+        variance_hidden: int = 4,
+        max_epochs: int = 1000,
+        random_state: int | None = None,
+    ) -> None:
+        self.physics = physics
+        self.outputs = outputs
+        self.hidden = hidden
+        self.variance_hidden = variance_hidden
+        self.max_epochs = max_epochs
+        self.random_state = random_state
+
+    def fit(self, X: ArrayLike, Y: ArrayLike) -> PredictiveSurrogate:
+        """Fit on raw features ``X`` (n, 4) and positive raw targets ``Y`` (n, k).
+
+        Raises
+        ------
+        ValueError
+            If a target is not positive, or ``Y`` has another width than ``outputs``.
+        """
+        x, y = validate_data(self, X, Y, dtype=np.float64, multi_output=True, y_numeric=True)
+        y = y.reshape(len(y), -1)
+        if y.shape[1] != len(self.outputs):
+            raise ValueError(f"Y has {y.shape[1]} columns for {len(self.outputs)} outputs")
+        if np.any(y <= 0):
+            raise ValueError("every target must be positive (the surrogate is lognormal)")
+        self.physics_ = self.physics or _default_physics()
+        u = self.physics_.inputs(x)
+        seed = self.random_state
+        self.models_ = [
+            self._fit_output(name, x, u, y[:, j], None if seed is None else seed + 2 * j)
+            for j, name in enumerate(self.outputs)
+        ]
+        self.surrogate_log_std_ = np.zeros(len(self.outputs))
+        return self
+
+    def _fit_output(self, name: str, x: FloatArray, u: FloatArray, y: FloatArray,
+                    seed: int | None) -> OutputModel:
+        kind = reference_kind(name)
+        columns = REFERENCE_INPUTS[kind]
+        target = np.log(y) - self.physics_.log_reference(x, kind)
+        design = _power_design(u[:, columns])
+        power_law: FloatArray = np.linalg.lstsq(design, target, rcond=None)[0].astype(float)
+        residual = target - design @ power_law
+        mean = self._network(self.hidden, seed).fit(u[:, columns], residual)
+        left = residual - mean.predict(u[:, columns])
+        floor = 1e-12 * float(np.mean(left**2)) + 1e-300
+        log_variance = self._network(self.variance_hidden, None if seed is None else seed + 1)
+        log_variance.fit(u[:, columns], np.log(left**2 + floor))
+        return OutputModel(name, kind, columns, power_law, mean.network_, log_variance.network_)
+
+    def _network(self, hidden: int, seed: int | None) -> BayesianRegularizationRegressor:
+        return BayesianRegularizationRegressor(
+            hidden=hidden, max_epochs=self.max_epochs, random_state=seed
+        )
+
+    def calibrate(self, X: ArrayLike, Y: ArrayLike) -> PredictiveSurrogate:
+        """Set :math:`\\sigma_e` from held-out data ``(X, Y)``; returns ``self``.
+
+        :math:`\\sigma_e^2 = \\max(0, \\overline{r^2} - \\overline{\\sigma_a^2})` per output, with
+        :math:`r` the held-out log residual of :math:`\\mu`.
+        """
+        check_is_fitted(self, "models_")
+        x = validate_data(self, X, dtype=np.float64, reset=False)
+        y = np.asarray(Y, dtype=np.float64).reshape(len(x), -1)
+        dist = self.predict_distribution(x)
+        residual = np.log(y) - dist.log_location
+        excess = np.mean(residual**2, axis=0) - np.mean(dist.log_scale_passage**2, axis=0)
+        self.surrogate_log_std_ = np.sqrt(np.clip(excess, 0.0, None))
+        return self
+
+    def predict_distribution(self, X: ArrayLike) -> PredictiveDistribution:
+        """Predictive distribution of one passage at raw features ``X`` (n, 4)."""
+        check_is_fitted(self, "models_")
+        x: FloatArray = validate_data(self, X, dtype=np.float64, reset=False)
+        u = self.physics_.inputs(x)
+        location, scale_a = [], []
+        for model in self.models_:
+            uc = u[:, model.columns]
+            location.append(self.physics_.log_reference(x, model.kind)
+                            + _power_design(uc) @ model.power_law + model.mean.predict(uc))
+            scale_a.append(np.sqrt(np.exp(model.log_variance.predict(uc) + LOG_CHI2_OFFSET)))
+        mu, sigma_a = np.column_stack(location), np.column_stack(scale_a)
+        sigma = np.sqrt(sigma_a**2 + self.surrogate_log_std_**2)
+        return PredictiveDistribution(mu, sigma_a, sigma)
+
+    def predict(self, X: ArrayLike) -> FloatArray:
+        """Expected responses ``(n, k)`` over irregularity samples at raw features ``X``."""
+        return self.predict_distribution(X).expected
+
+
+def _power_design(uc: FloatArray) -> FloatArray:
+    """Least-squares design ``[1, ln u_c]`` of the power law."""
+    return np.column_stack([np.ones(len(uc)), np.log(uc)])
+
+
+def _default_physics() -> PhysicsScaling:
+    from simcore.config import BridgeConfig, TrainConfig
+
+    return PhysicsScaling.for_passage(BridgeConfig(), TrainConfig())
+
+
+__all__ = [
+    "LOG_CHI2_OFFSET",
+    "OutputModel",
+    "PredictiveDistribution",
+    "PredictiveSurrogate",
+    "Z_95",
+]
