@@ -31,7 +31,21 @@ class BridgeRow(Base):
     span_m: Mapped[float] = mapped_column(Float)
     elastic_modulus_pa: Mapped[float] = mapped_column(Float)
     damping_ratio: Mapped[float] = mapped_column(Float)
+    #: Cross-section and mass properties (simcore ``BridgeConfig``; migration 0002).
+    poisson_ratio: Mapped[float] = mapped_column(Float)
+    area_m2: Mapped[float] = mapped_column(Float)
+    inertia_vertical_m4: Mapped[float] = mapped_column(Float)
+    inertia_lateral_m4: Mapped[float] = mapped_column(Float)
+    torsion_constant_m4: Mapped[float] = mapped_column(Float)
+    density_kg_m3: Mapped[float] = mapped_column(Float)
+    extra_mass_kg_m: Mapped[float] = mapped_column(Float)
+    track_eccentricity_m: Mapped[float] = mapped_column(Float)
+    deck_width_m: Mapped[float] = mapped_column(Float)
+    rail_height_above_shear_centre_m: Mapped[float] = mapped_column(Float)
     limits: Mapped[dict[str, Any]] = mapped_column(JSON)
+    #: Recorded basis texts by limit name (admin texts, "set by admin on ..."); a limit
+    #: missing here has its code value's basis (app.limits).
+    limit_basis: Mapped[dict[str, str]] = mapped_column(JSON, default=dict)
     active_model_version: Mapped[str | None] = mapped_column(String(64), nullable=True)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)

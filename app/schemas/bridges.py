@@ -1,86 +1,278 @@
-"""Bridge schemas: span, inspection values and code limits."""
+"""Bridge schemas: span, inspection values, cross-section properties, code limits and bases.
+
+The bridge properties are simcore's ``BridgeConfig`` (``simcore/config.py``) with the same
+names, defaults (the paper's 23.1 m girder) and ranges, copied here because the service never
+imports simcore; ``tests/app/test_vocabulary.py`` checks both sides agree. Request numbers are
+strict JSON numbers: ``300`` and ``300.0`` pass, ``"300"`` and ``true`` are refused, and so are
+non-finite values.
+"""
 
 from __future__ import annotations
 
 from datetime import datetime
+from typing import Annotated
 
-from pydantic import BaseModel, Field, computed_field
+from pydantic import BaseModel, Field, Strict, StringConstraints, computed_field
 
-from app.schemas.common import StrictModel, with_examples
+from app.limits import DEFAULT_LIMITS, LIMIT_BOUNDS
+from app.schemas.common import Range, StrictModel, with_examples
 
 #: Id of the bridge registered at start-up (the paper's 23.1 m simply supported girder).
 DEFAULT_BRIDGE_ID = "paper-23m"
 BRIDGE_ID_PATTERN = r"^[a-z0-9][a-z0-9_-]{0,63}$"
 
+#: Allowed range of every bridge property, equal to simcore's ``BridgeConfig`` bounds.
+BRIDGE_RANGES: dict[str, Range] = {
+    "span_m": Range(0, 200, low_open=True),
+    "elastic_modulus_pa": Range(1e9, 1e12, low_open=True),
+    "damping_ratio": Range(0, 0.2, high_open=True),
+    "poisson_ratio": Range(0, 0.5, high_open=True),
+    "area_m2": Range(0, 100, low_open=True),
+    "inertia_vertical_m4": Range(0, 1e4, low_open=True),
+    "inertia_lateral_m4": Range(0, 1e4, low_open=True),
+    "torsion_constant_m4": Range(0, 1e4, low_open=True),
+    "density_kg_m3": Range(0, 1e5, low_open=True),
+    "extra_mass_kg_m": Range(0, 1e6),
+    "track_eccentricity_m": Range(-20, 20),
+    "deck_width_m": Range(0, 100, low_open=True),
+    "rail_height_above_shear_centre_m": Range(0, 20),
+}
+
+#: Cross-section and mass properties with the paper's values (simcore's defaults); span,
+#: E and damping have no default in a request.
+SECTION_DEFAULTS: dict[str, float] = {
+    "poisson_ratio": 0.2,
+    "area_m2": 8.494,
+    "inertia_vertical_m4": 6.78,
+    "inertia_lateral_m4": 80.296,
+    "torsion_constant_m4": 11.5,
+    "density_kg_m3": 2500.0,
+    "extra_mass_kg_m": 16000.0,
+    "track_eccentricity_m": 2.5,
+    "deck_width_m": 13.1,
+    "rail_height_above_shear_centre_m": 1.3,
+}
+
+_R = BRIDGE_RANGES
+SpanM = Annotated[float, Strict(), _R["span_m"]]
+ElasticModulusPa = Annotated[float, Strict(), _R["elastic_modulus_pa"]]
+DampingRatio = Annotated[float, Strict(), _R["damping_ratio"]]
+PoissonRatio = Annotated[float, Strict(), _R["poisson_ratio"]]
+AreaM2 = Annotated[float, Strict(), _R["area_m2"]]
+InertiaVerticalM4 = Annotated[float, Strict(), _R["inertia_vertical_m4"]]
+InertiaLateralM4 = Annotated[float, Strict(), _R["inertia_lateral_m4"]]
+TorsionConstantM4 = Annotated[float, Strict(), _R["torsion_constant_m4"]]
+DensityKgM3 = Annotated[float, Strict(), _R["density_kg_m3"]]
+ExtraMassKgM = Annotated[float, Strict(), _R["extra_mass_kg_m"]]
+TrackEccentricityM = Annotated[float, Strict(), _R["track_eccentricity_m"]]
+DeckWidthM = Annotated[float, Strict(), _R["deck_width_m"]]
+RailHeightM = Annotated[float, Strict(), _R["rail_height_above_shear_centre_m"]]
+
+
+def _limit(name: str) -> Range:
+    low, high = LIMIT_BOUNDS[name]
+    return Range(low, high)
+
+
+DeflectionRatio = Annotated[float, Strict(), _limit("deflection_ratio")]
+DeckAcceleration = Annotated[float, Strict(), _limit("deck_acceleration_m_s2")]
+DerailmentCoefficient = Annotated[float, Strict(), _limit("derailment_coefficient")]
+WheelUnloadingRate = Annotated[float, Strict(), _limit("wheel_unloading_rate")]
+CarbodyVertical = Annotated[float, Strict(), _limit("carbody_vertical_acceleration_m_s2")]
+CarbodyLateral = Annotated[float, Strict(), _limit("carbody_lateral_acceleration_m_s2")]
+BasisText = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=200)]
+
+_D = DEFAULT_LIMITS
+_DESC = {
+    "deflection_ratio": "Max midspan displacement / span, 1 (TB 10621: L/1600).",
+    "deck_acceleration_m_s2": "Deck acceleration, m/s^2 (EN 1990 A2: 5.0 ballastless, "
+    "3.5 ballasted).",
+    "derailment_coefficient": "Derailment coefficient Q/P limit, 1.",
+    "wheel_unloading_rate": "Wheel unloading rate dP/P limit, 1.",
+    "carbody_vertical_acceleration_m_s2": "Car-body vertical acceleration, m/s^2.",
+    "carbody_lateral_acceleration_m_s2": "Car-body lateral acceleration, m/s^2.",
+}
+
 
 class BridgeLimits(StrictModel):
-    """Code limits; utilisation = characteristic response / limit."""
+    """Code limits; utilisation = characteristic response / limit.
 
-    deflection_ratio: float = Field(
-        1 / 1600, gt=0, le=0.1, description="Max midspan displacement / span (TB 10621: L/1600)."
+    Every limit must lie in its physically sane range (``app.limits.LIMIT_BOUNDS``).
+    """
+
+    deflection_ratio: DeflectionRatio = Field(
+        _D["deflection_ratio"], description=_DESC["deflection_ratio"]
     )
-    deck_acceleration_m_s2: float = Field(
-        5.0, gt=0, le=100, description="EN 1990 A2: 5.0 ballastless, 3.5 ballasted, m/s^2."
+    deck_acceleration_m_s2: DeckAcceleration = Field(
+        _D["deck_acceleration_m_s2"], description=_DESC["deck_acceleration_m_s2"]
     )
-    derailment_coefficient: float = Field(0.8, gt=0, le=10, description="Q/P limit.")
-    wheel_unloading_rate: float = Field(0.6, gt=0, le=1, description="dP/P limit.")
-    carbody_vertical_acceleration_m_s2: float = Field(1.3, gt=0, le=100)
-    carbody_lateral_acceleration_m_s2: float = Field(1.0, gt=0, le=100)
+    derailment_coefficient: DerailmentCoefficient = Field(
+        _D["derailment_coefficient"], description=_DESC["derailment_coefficient"]
+    )
+    wheel_unloading_rate: WheelUnloadingRate = Field(
+        _D["wheel_unloading_rate"], description=_DESC["wheel_unloading_rate"]
+    )
+    carbody_vertical_acceleration_m_s2: CarbodyVertical = Field(
+        _D["carbody_vertical_acceleration_m_s2"],
+        description=_DESC["carbody_vertical_acceleration_m_s2"],
+    )
+    carbody_lateral_acceleration_m_s2: CarbodyLateral = Field(
+        _D["carbody_lateral_acceleration_m_s2"],
+        description=_DESC["carbody_lateral_acceleration_m_s2"],
+    )
 
 
 class BridgeLimitsPatch(StrictModel):
     """Partial update of the limits; omitted fields keep their value."""
 
-    deflection_ratio: float | None = Field(None, gt=0, le=0.1)
-    deck_acceleration_m_s2: float | None = Field(None, gt=0, le=100)
-    derailment_coefficient: float | None = Field(None, gt=0, le=10)
-    wheel_unloading_rate: float | None = Field(None, gt=0, le=1)
-    carbody_vertical_acceleration_m_s2: float | None = Field(None, gt=0, le=100)
-    carbody_lateral_acceleration_m_s2: float | None = Field(None, gt=0, le=100)
+    deflection_ratio: DeflectionRatio | None = None
+    deck_acceleration_m_s2: DeckAcceleration | None = None
+    derailment_coefficient: DerailmentCoefficient | None = None
+    wheel_unloading_rate: WheelUnloadingRate | None = None
+    carbody_vertical_acceleration_m_s2: CarbodyVertical | None = None
+    carbody_lateral_acceleration_m_s2: CarbodyLateral | None = None
 
 
-class BridgeCreate(StrictModel):
-    """A new bridge (admin)."""
+class LimitBasisPatch(StrictModel):
+    """Where a limit comes from, e.g. ``"operator rule R-12"``; kept until the limit changes.
+
+    A limit set to a value that is not a code value without a text here gets
+    ``"set by admin on <YYYY-MM-DD>"``.
+    """
+
+    deflection_ratio: BasisText | None = None
+    deck_acceleration_m_s2: BasisText | None = None
+    derailment_coefficient: BasisText | None = None
+    wheel_unloading_rate: BasisText | None = None
+    carbody_vertical_acceleration_m_s2: BasisText | None = None
+    carbody_lateral_acceleration_m_s2: BasisText | None = None
+
+
+class _Section(StrictModel):
+    """Cross-section and mass properties (simcore ``BridgeConfig``), paper defaults."""
+
+    poisson_ratio: PoissonRatio = Field(SECTION_DEFAULTS["poisson_ratio"], description="1.")
+    area_m2: AreaM2 = Field(SECTION_DEFAULTS["area_m2"], description="Girder area, m^2.")
+    inertia_vertical_m4: InertiaVerticalM4 = Field(
+        SECTION_DEFAULTS["inertia_vertical_m4"], description="Vertical bending inertia, m^4."
+    )
+    inertia_lateral_m4: InertiaLateralM4 = Field(
+        SECTION_DEFAULTS["inertia_lateral_m4"], description="Lateral bending inertia, m^4."
+    )
+    torsion_constant_m4: TorsionConstantM4 = Field(
+        SECTION_DEFAULTS["torsion_constant_m4"], description="St-Venant torsion constant, m^4."
+    )
+    density_kg_m3: DensityKgM3 = Field(
+        SECTION_DEFAULTS["density_kg_m3"], description="Girder density, kg/m^3."
+    )
+    extra_mass_kg_m: ExtraMassKgM = Field(
+        SECTION_DEFAULTS["extra_mass_kg_m"],
+        description="Secondary dead load (track, slab, barriers), kg/m.",
+    )
+    track_eccentricity_m: TrackEccentricityM = Field(
+        SECTION_DEFAULTS["track_eccentricity_m"],
+        description="Lateral offset of the loaded track from the girder axis, m.",
+    )
+    deck_width_m: DeckWidthM = Field(
+        SECTION_DEFAULTS["deck_width_m"], description="Deck width, m."
+    )
+    rail_height_above_shear_centre_m: RailHeightM = Field(
+        SECTION_DEFAULTS["rail_height_above_shear_centre_m"],
+        description="Rail head height above the girder's shear centre, m.",
+    )
+
+
+class BridgeCreate(_Section):
+    """A new bridge (admin); omitted section properties take the paper's values."""
 
     id: str = Field(pattern=BRIDGE_ID_PATTERN, description="Lower-case slug.")
     name: str = Field(min_length=1, max_length=200)
-    span_m: float = Field(gt=0, le=300, description="Span, m.")
-    elastic_modulus_pa: float = Field(gt=1e9, le=1e12, description="Concrete E, Pa.")
-    damping_ratio: float = Field(gt=0, lt=0.5, description="Structural damping ratio, 1.")
+    span_m: SpanM = Field(description="Span, m.")
+    elastic_modulus_pa: ElasticModulusPa = Field(description="Concrete E, Pa.")
+    damping_ratio: DampingRatio = Field(description="Structural damping ratio, 1.")
     limits: BridgeLimits = Field(default_factory=BridgeLimits)
+    limit_basis: LimitBasisPatch | None = None
 
     model_config = with_examples(
         {
             "id": "girder-24m",
-            "name": "24 m ballastless box girder",
+            "name": "24 m ballasted box girder",
             "span_m": 24.0,
             "elastic_modulus_pa": 3.45e10,
             "damping_ratio": 0.02,
-            "limits": {"deflection_ratio": 0.000625, "deck_acceleration_m_s2": 5.0},
+            "area_m2": 8.7,
+            "inertia_vertical_m4": 7.1,
+            "deck_width_m": 12.6,
+            "limits": {"deflection_ratio": 0.000625, "deck_acceleration_m_s2": 3.5},
         }
     )
 
 
 class BridgeUpdate(StrictModel):
-    """Inspection update (admin): new E, damping, name or limits."""
+    """Inspection update (admin): any of name, E, damping, section properties, limits, bases.
+
+    Omitted or null fields keep their value.
+    """
 
     name: str | None = Field(None, min_length=1, max_length=200)
-    elastic_modulus_pa: float | None = Field(None, gt=1e9, le=1e12, description="Pa.")
-    damping_ratio: float | None = Field(None, gt=0, lt=0.5, description="1.")
+    elastic_modulus_pa: ElasticModulusPa | None = Field(None, description="Pa.")
+    damping_ratio: DampingRatio | None = Field(None, description="1.")
+    poisson_ratio: PoissonRatio | None = None
+    area_m2: AreaM2 | None = None
+    inertia_vertical_m4: InertiaVerticalM4 | None = None
+    inertia_lateral_m4: InertiaLateralM4 | None = None
+    torsion_constant_m4: TorsionConstantM4 | None = None
+    density_kg_m3: DensityKgM3 | None = None
+    extra_mass_kg_m: ExtraMassKgM | None = None
+    track_eccentricity_m: TrackEccentricityM | None = None
+    deck_width_m: DeckWidthM | None = None
+    rail_height_above_shear_centre_m: RailHeightM | None = None
     limits: BridgeLimitsPatch | None = None
+    limit_basis: LimitBasisPatch | None = None
 
-    model_config = with_examples({"elastic_modulus_pa": 3.3e10, "damping_ratio": 0.022})
+    model_config = with_examples(
+        {"elastic_modulus_pa": 3.3e10, "damping_ratio": 0.022},
+        {
+            "limits": {"wheel_unloading_rate": 0.55},
+            "limit_basis": {"wheel_unloading_rate": "operator rule R-12: dP/P <= 0.55"},
+        },
+    )
+
+
+class LimitsOut(BaseModel):
+    """Stored limits (not re-validated: a record is shown as stored)."""
+
+    deflection_ratio: float
+    deck_acceleration_m_s2: float
+    derailment_coefficient: float
+    wheel_unloading_rate: float
+    carbody_vertical_acceleration_m_s2: float
+    carbody_lateral_acceleration_m_s2: float
 
 
 class BridgeOut(BaseModel):
-    """A bridge as stored, with its derived deflection limit."""
+    """A bridge as stored, with its derived deflection limit and the basis of every limit."""
 
     id: str
     name: str
     span_m: float
     elastic_modulus_pa: float
     damping_ratio: float
-    limits: BridgeLimits
+    poisson_ratio: float
+    area_m2: float
+    inertia_vertical_m4: float
+    inertia_lateral_m4: float
+    torsion_constant_m4: float
+    density_kg_m3: float
+    extra_mass_kg_m: float
+    track_eccentricity_m: float
+    deck_width_m: float
+    rail_height_above_shear_centre_m: float
+    limits: LimitsOut
+    limit_basis: dict[str, str] = Field(
+        description="Per limit name: the code clause it comes from, the admin's text, or "
+        "'set by admin on <date>'."
+    )
     active_model_version: str | None
     updated_at: datetime
 

@@ -1,28 +1,54 @@
-"""Bridge records: default bridge, cache, create and inspection updates."""
+"""Bridge records: default bridge, cache, create, inspection updates, simcore bridge config."""
 
 from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from datetime import date
+from typing import Any
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.errors import Conflict, NotFound
+from app.limits import LIMIT_NAMES, admin_basis, code_basis, resolve_bases
 from app.orm import BridgeRow, utcnow
 from app.runtime import Runtime
-from app.schemas.bridges import DEFAULT_BRIDGE, BridgeCreate, BridgeLimits, BridgeOut, BridgeUpdate
+from app.schemas.bridges import (
+    BRIDGE_RANGES,
+    DEFAULT_BRIDGE,
+    SECTION_DEFAULTS,
+    BridgeCreate,
+    BridgeOut,
+    BridgeUpdate,
+    LimitsOut,
+)
+
+#: Properties an inspection update may change besides name, limits and bases.
+_UPDATABLE = ("elastic_modulus_pa", "damping_ratio", *SECTION_DEFAULTS)
 
 
 def to_out(row: BridgeRow) -> BridgeOut:
     """Schema view of a stored bridge."""
+    limits = LimitsOut.model_validate(row.limits)
     return BridgeOut(
         id=row.id,
         name=row.name,
-        span_m=row.span_m,
-        elastic_modulus_pa=row.elastic_modulus_pa,
-        damping_ratio=row.damping_ratio,
-        limits=BridgeLimits.model_validate(row.limits),
+        **{name: getattr(row, name) for name in BRIDGE_RANGES},
+        limits=limits,
+        limit_basis=resolve_bases(limits.model_dump(), row.limit_basis or {}),
         active_model_version=row.active_model_version,
         updated_at=row.updated_at,
     )
+
+
+def simcore_bridge_config(bridge: BridgeOut) -> dict[str, float]:
+    """The ``bridge`` section of a simcore passage config for ``bridge``.
+
+    Every ``simcore.config.BridgeConfig`` property the service stores (span, E, damping and
+    the cross-section and mass properties, SI units); ``n_elements`` is a discretisation
+    choice and is left to simcore's default.
+    """
+    return {name: float(getattr(bridge, name)) for name in BRIDGE_RANGES}
 
 
 def refresh_cache(session: Session, rt: Runtime) -> None:
@@ -37,15 +63,38 @@ def ensure_default(session: Session) -> None:
         session.commit()
 
 
+def _record_bases(
+    recorded: Mapping[str, str],
+    limits: Mapping[str, float],
+    changed: Iterable[str],
+    given: Mapping[str, str],
+    on: date,
+) -> dict[str, str]:
+    """Bases to store after limits ``changed`` were set and texts ``given`` sent.
+
+    A changed limit at a code value drops its recorded text (the code's basis applies);
+    at any other value it records ``set by admin on <on>``; a text the admin sent wins.
+    """
+    out = dict(recorded)
+    for name in changed:
+        if code_basis(name, limits[name]) is None:
+            out[name] = admin_basis(on)
+        else:
+            out.pop(name, None)
+    out.update(given)
+    return out
+
+
 def _new_row(data: BridgeCreate) -> BridgeRow:
     now = utcnow()
+    limits = data.limits.model_dump()
+    given = data.limit_basis.model_dump(exclude_none=True) if data.limit_basis else {}
     return BridgeRow(
         id=data.id,
         name=data.name,
-        span_m=data.span_m,
-        elastic_modulus_pa=data.elastic_modulus_pa,
-        damping_ratio=data.damping_ratio,
-        limits=data.limits.model_dump(),
+        **{name: getattr(data, name) for name in BRIDGE_RANGES},
+        limits=limits,
+        limit_basis=_record_bases({}, limits, LIMIT_NAMES, given, now.date()),
         created_at=now,
         updated_at=now,
     )
@@ -70,20 +119,29 @@ def create(session: Session, rt: Runtime, data: BridgeCreate) -> BridgeOut:
 
 
 def update(session: Session, rt: Runtime, bridge_id: str, data: BridgeUpdate) -> BridgeOut:
-    """Apply an inspection update (E, damping, name, limits)."""
+    """Apply an inspection update (name, E, damping, section properties, limits, bases).
+
+    Raises
+    ------
+    NotFound
+        Unknown bridge id.
+    """
     row = session.get(BridgeRow, bridge_id)
     if row is None:
         raise NotFound(f"bridge {bridge_id!r} not found")
+    now = utcnow()
     if data.name is not None:
         row.name = data.name
-    if data.elastic_modulus_pa is not None:
-        row.elastic_modulus_pa = data.elastic_modulus_pa
-    if data.damping_ratio is not None:
-        row.damping_ratio = data.damping_ratio
-    if data.limits is not None:
-        patch = data.limits.model_dump(exclude_none=True)
-        row.limits = BridgeLimits.model_validate({**row.limits, **patch}).model_dump()
-    row.updated_at = utcnow()
+    values: dict[str, Any] = data.model_dump(include=set(_UPDATABLE), exclude_none=True)
+    for name, value in values.items():
+        setattr(row, name, value)
+    patch = data.limits.model_dump(exclude_none=True) if data.limits else {}
+    given = data.limit_basis.model_dump(exclude_none=True) if data.limit_basis else {}
+    if patch or given:
+        limits = {**row.limits, **patch}
+        row.limits = limits
+        row.limit_basis = _record_bases(row.limit_basis or {}, limits, patch, given, now.date())
+    row.updated_at = now
     session.commit()
     out = to_out(row)
     rt.bridges[out.id] = out

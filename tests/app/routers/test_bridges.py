@@ -1,10 +1,38 @@
-"""Bridges: default bridge, create and update (admin)."""
+"""Bridges: default bridge, create and update (admin), section properties, limits and bases."""
 
 from __future__ import annotations
 
+import json
+from datetime import UTC, datetime
+
+import pytest
 from fastapi.testclient import TestClient
 
+from app.limits import LIMIT_BOUNDS, limit_basis_for
+from app.schemas.bridges import BridgeOut
+from app.services.bridges import simcore_bridge_config
 from tests.app.conftest import ADMIN
+
+NEW = {"id": "girder-24m", "name": "24 m", "span_m": 24.0, "elastic_modulus_pa": 3.4e10,
+       "damping_ratio": 0.02}
+SECTION = {"poisson_ratio": 0.2, "area_m2": 8.494, "inertia_vertical_m4": 6.78,
+           "inertia_lateral_m4": 80.296, "torsion_constant_m4": 11.5, "density_kg_m3": 2500.0,
+           "extra_mass_kg_m": 16000.0, "track_eccentricity_m": 2.5, "deck_width_m": 13.1,
+           "rail_height_above_shear_centre_m": 1.3}
+CODE_BASIS = {
+    "deflection_ratio": "TB 10621 / paper: L/1600",
+    "deck_acceleration_m_s2": "EN 1990 A2 A2.4.4.2.1: 5 m/s² ballastless deck",
+    "derailment_coefficient": "Q/P <= 0.8 (TB 10621 / UIC 518)",
+    "wheel_unloading_rate": "dP/P <= 0.6 (TB 10621)",
+    "carbody_vertical_acceleration_m_s2":
+        "1.3 m/s² vertical (EN 1990 A2 A2.4.4.3 comfort / TB 10621)",
+    "carbody_lateral_acceleration_m_s2":
+        "1.0 m/s² lateral (EN 1990 A2 A2.4.4.3 comfort / TB 10621)",
+}
+
+
+def _today() -> str:
+    return datetime.now(UTC).date().isoformat()
 
 
 def test_default_bridge(client: TestClient) -> None:
@@ -17,14 +45,16 @@ def test_default_bridge(client: TestClient) -> None:
         "derailment_coefficient": 0.8, "wheel_unloading_rate": 0.6,
         "carbody_vertical_acceleration_m_s2": 1.3, "carbody_lateral_acceleration_m_s2": 1.0,
     }
+    assert {k: bridge[k] for k in SECTION} == SECTION, "the paper's section (simcore defaults)"
+    assert bridge["limit_basis"] == CODE_BASIS
 
 
 def test_create_and_conflict(client: TestClient) -> None:
-    new = {"id": "girder-24m", "name": "24 m", "span_m": 24.0, "elastic_modulus_pa": 3.4e10,
-           "damping_ratio": 0.02}
+    new = NEW
     assert client.post("/v1/bridges", json=new).status_code == 401
     resp = client.post("/v1/bridges", json=new, headers=ADMIN)
     assert resp.status_code == 201 and resp.json()["active_model_version"] is None
+    assert {k: resp.json()[k] for k in SECTION} == SECTION
     again = client.post("/v1/bridges", json=new, headers=ADMIN)
     assert again.status_code == 409
     assert again.json() == {"error": "conflict", "detail": "bridge 'girder-24m' already exists"}
@@ -36,6 +66,167 @@ def test_create_and_conflict(client: TestClient) -> None:
                            "detail": "bridge 'girder-24m' has no active model loaded"}
 
 
+def test_create_with_the_full_section_and_simcore_config(client: TestClient) -> None:
+    section = {"poisson_ratio": 0.18, "area_m2": 9.1, "inertia_vertical_m4": 7.4,
+               "inertia_lateral_m4": 85.0, "torsion_constant_m4": 12.2, "density_kg_m3": 2550,
+               "extra_mass_kg_m": 15000, "track_eccentricity_m": -2.4, "deck_width_m": 12.6,
+               "rail_height_above_shear_centre_m": 1.1}
+    resp = client.post("/v1/bridges", json={**NEW, **section}, headers=ADMIN)
+    assert resp.status_code == 201, resp.text
+    assert {k: resp.json()[k] for k in section} == section
+    config = simcore_bridge_config(BridgeOut.model_validate(resp.json()))
+    assert config == {"span_m": 24.0, "elastic_modulus_pa": 3.4e10, "damping_ratio": 0.02,
+                      **{k: float(v) for k, v in section.items()}}
+    stored = client.get("/v1/bridges/girder-24m").json()
+    assert {k: stored[k] for k in section} == section
+
+
+def test_patch_section_properties(client: TestClient) -> None:
+    resp = client.patch("/v1/bridges/paper-23m",
+                        json={"inertia_vertical_m4": 6.5, "extra_mass_kg_m": 17000},
+                        headers=ADMIN)
+    assert resp.status_code == 200, resp.text
+    body = resp.json()
+    assert (body["inertia_vertical_m4"], body["extra_mass_kg_m"]) == (6.5, 17000.0)
+    assert body["area_m2"] == 8.494, "omitted properties keep their value"
+    assert client.get("/v1/bridges/paper-23m").json()["inertia_vertical_m4"] == 6.5
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("area_m2", 0, "Input should be in (0, 100]"),
+    ("area_m2", 101, "Input should be in (0, 100]"),
+    ("poisson_ratio", 0.5, "Input should be in [0, 0.5)"),
+    ("inertia_vertical_m4", 2e4, "Input should be in (0, 10000]"),
+    ("inertia_lateral_m4", -1, "Input should be in (0, 10000]"),
+    ("torsion_constant_m4", 0, "Input should be in (0, 10000]"),
+    ("density_kg_m3", 1e6, "Input should be in (0, 100000]"),
+    ("extra_mass_kg_m", -1, "Input should be in [0, 1e+06]"),
+    ("track_eccentricity_m", 21, "Input should be in [-20, 20]"),
+    ("deck_width_m", 0, "Input should be in (0, 100]"),
+    ("rail_height_above_shear_centre_m", 25, "Input should be in [0, 20]"),
+    ("span_m", 250, "Input should be in (0, 200]"),
+    ("elastic_modulus_pa", 1e9, "Input should be in (1e+09, 1e+12]"),
+    ("damping_ratio", 0.2, "Input should be in [0, 0.2)"),
+])
+def test_section_out_of_range_is_422_naming_field_and_range(
+    client: TestClient, field: str, value: float, message: str
+) -> None:
+    resp = client.post("/v1/bridges", json={**NEW, field: value}, headers=ADMIN)
+    assert resp.status_code == 422
+    assert resp.json()["detail"] == f"{field}: {message}"
+    if field != "span_m":
+        resp = client.patch("/v1/bridges/paper-23m", json={field: value}, headers=ADMIN)
+        assert resp.status_code == 422
+        assert resp.json()["detail"] == f"{field}: {message}"
+
+
+@pytest.mark.parametrize("value", ["8.5", True, None, [8.5]])
+def test_numbers_are_strict(client: TestClient, value: object) -> None:
+    resp = client.post("/v1/bridges", json={**NEW, "area_m2": value}, headers=ADMIN)
+    assert resp.status_code == 422, resp.text
+    assert resp.json()["fields"][0]["field"] == "area_m2"
+    if value is not None:
+        patch = client.patch("/v1/bridges/paper-23m", json={"limits": {"wheel_unloading_rate":
+                                                                       value}}, headers=ADMIN)
+        assert patch.status_code == 422
+        assert patch.json()["fields"][0]["field"] == "limits.wheel_unloading_rate"
+
+
+def test_integers_are_numbers(client: TestClient) -> None:
+    resp = client.post("/v1/bridges", json={**NEW, "span_m": 24, "density_kg_m3": 2500,
+                                            "limits": {"deck_acceleration_m_s2": 5}},
+                       headers=ADMIN)
+    assert resp.status_code == 201, resp.text
+    assert resp.json()["span_m"] == 24.0
+
+
+@pytest.mark.parametrize("raw", ["NaN", "Infinity", "-Infinity"])
+def test_non_finite_numbers_are_refused(client: TestClient, raw: str) -> None:
+    body = json.dumps(NEW).replace('"damping_ratio": 0.02', f'"damping_ratio": {raw}')
+    resp = client.post("/v1/bridges", content=body, headers={**ADMIN,
+                                                             "content-type": "application/json"})
+    assert resp.status_code == 422
+    assert resp.json()["fields"][0]["field"] == "damping_ratio"
+    patch = f'{{"limits": {{"deflection_ratio": {raw}}}}}'
+    resp = client.patch("/v1/bridges/paper-23m", content=patch,
+                        headers={**ADMIN, "content-type": "application/json"})
+    assert resp.status_code == 422
+    assert resp.json()["fields"][0]["field"] == "limits.deflection_ratio"
+
+
+@pytest.mark.parametrize("name", sorted(LIMIT_BOUNDS))
+def test_limits_outside_their_sane_range_are_422(client: TestClient, name: str) -> None:
+    low, high = LIMIT_BOUNDS[name]
+    message = f"limits.{name}: Input should be in [{low:g}, {high:g}]"
+    for value in (low * 0.99, high * 1.01, 1e-320, 0, -1):
+        resp = client.patch("/v1/bridges/paper-23m", json={"limits": {name: value}},
+                            headers=ADMIN)
+        assert resp.status_code == 422, (name, value)
+        assert resp.json()["detail"] == message
+        resp = client.post("/v1/bridges", json={**NEW, "limits": {name: value}}, headers=ADMIN)
+        assert resp.status_code == 422
+        assert resp.json()["detail"] == message
+    for value in (low, high):
+        resp = client.patch("/v1/bridges/paper-23m", json={"limits": {name: value}},
+                            headers=ADMIN)
+        assert resp.status_code == 200, resp.text
+
+
+def test_limit_basis_follows_the_value(client: TestClient) -> None:
+    def basis() -> dict[str, str]:
+        return dict(client.get("/v1/bridges/paper-23m").json()["limit_basis"])
+
+    resp = client.patch("/v1/bridges/paper-23m", json={"limits": {"deck_acceleration_m_s2": 3.5}},
+                        headers=ADMIN)
+    assert resp.json()["limit_basis"]["deck_acceleration_m_s2"] == (
+        "EN 1990 A2 A2.4.4.2.1: 3.5 m/s² ballasted deck"), "another code value has its clause"
+    client.patch("/v1/bridges/paper-23m", json={"limits": {"wheel_unloading_rate": 0.55}},
+                 headers=ADMIN)
+    assert basis()["wheel_unloading_rate"] == f"set by admin on {_today()}"
+    text = "operator rule R-12: dP/P <= 0.55"
+    client.patch("/v1/bridges/paper-23m", json={"limits": {"wheel_unloading_rate": 0.55},
+                                                 "limit_basis": {"wheel_unloading_rate": text}},
+                 headers=ADMIN)
+    assert basis()["wheel_unloading_rate"] == text
+    client.patch("/v1/bridges/paper-23m", json={"damping_ratio": 0.021}, headers=ADMIN)
+    assert basis()["wheel_unloading_rate"] == text, "kept while the limit is unchanged"
+    client.patch("/v1/bridges/paper-23m", json={"limits": {"wheel_unloading_rate": 0.6,
+                                                            "deck_acceleration_m_s2": 5.0}},
+                 headers=ADMIN)
+    assert basis() == CODE_BASIS, "back at the code values: the code's basis again"
+    bad = client.patch("/v1/bridges/paper-23m", json={"limit_basis": {"speed": "x"}},
+                       headers=ADMIN)
+    assert bad.status_code == 422 and bad.json()["fields"][0]["field"] == "limit_basis.speed"
+    blank = client.patch("/v1/bridges/paper-23m",
+                         json={"limit_basis": {"deflection_ratio": "  "}}, headers=ADMIN)
+    assert blank.status_code == 422
+
+
+def test_create_records_bases(client: TestClient) -> None:
+    resp = client.post("/v1/bridges", json={
+        **NEW, "limits": {"deflection_ratio": 1 / 2000, "derailment_coefficient": 0.7},
+        "limit_basis": {"derailment_coefficient": "line rule: Q/P <= 0.7"}}, headers=ADMIN)
+    assert resp.status_code == 201, resp.text
+    assert resp.json()["limit_basis"] == {
+        **CODE_BASIS, "deflection_ratio": f"set by admin on {_today()}",
+        "derailment_coefficient": "line rule: Q/P <= 0.7"}
+
+
+def test_limit_basis_for_every_output(client: TestClient) -> None:
+    bridge = BridgeOut.model_validate(client.get("/v1/bridges/paper-23m").json())
+    outputs = {
+        "max_midspan_displacement_m": "deflection_ratio",
+        "max_deck_acceleration_m_s2": "deck_acceleration_m_s2",
+        "max_wheel_unloading_rate": "wheel_unloading_rate",
+        "max_derailment_coefficient": "derailment_coefficient",
+        "max_carbody_vertical_acceleration_m_s2": "carbody_vertical_acceleration_m_s2",
+        "max_carbody_lateral_acceleration_m_s2": "carbody_lateral_acceleration_m_s2",
+    }
+    for output, limit in outputs.items():
+        assert limit_basis_for(output, bridge) == CODE_BASIS[limit]
+    assert limit_basis_for("max_midspan_lateral_displacement_m", bridge) is None
+
+
 def test_inspection_update_feeds_passages(client: TestClient) -> None:
     resp = client.patch("/v1/bridges/paper-23m", json={"elastic_modulus_pa": 3.0e10},
                         headers=ADMIN)
@@ -44,4 +235,4 @@ def test_inspection_update_feeds_passages(client: TestClient) -> None:
     assert body["inputs"]["elastic_modulus_pa"] == 3.0e10
     resp = client.patch("/v1/bridges/paper-23m", json={"damping_ratio": 2}, headers=ADMIN)
     assert resp.status_code == 422
-    assert resp.json()["detail"] == "damping_ratio: Input should be less than 0.5"
+    assert resp.json()["detail"] == "damping_ratio: Input should be in [0, 0.2)"

@@ -12,6 +12,7 @@ from fastapi.testclient import TestClient
 from scipy import stats
 
 from app.main import create_app
+from app.services.passages import encode_cursor
 from app.settings import Settings
 from tests.app.conftest import ADMIN
 from tests.app.modelfactory import OUTPUTS
@@ -41,11 +42,11 @@ def test_passage_answer_has_limits_utilisation_and_verdict(client: TestClient) -
 
 
 def test_fail_verdict_when_limit_lowered(client: TestClient) -> None:
-    patch = {"limits": {"deflection_ratio": 1e-6}}
+    patch = {"limits": {"deck_acceleration_m_s2": 0.5}}  # the lowest sane deck limit
     assert client.patch("/v1/bridges/paper-23m", json=patch, headers=ADMIN).status_code == 200
     body = client.post("/v1/passages", json=BODY).json()
     assert body["verdict"] == "fail"
-    assert body["governing_criterion"] == "max_midspan_displacement_m"
+    assert body["governing_criterion"] == "max_deck_acceleration_m_s2"
     assert body["max_utilisation"] > 1
 
 
@@ -165,7 +166,7 @@ def test_batch_duplicate_key_is_refused(client: TestClient) -> None:
 def test_list_filters_and_cursor_pagination(client: TestClient) -> None:
     for hour in range(5):
         client.post("/v1/passages", json={**BODY, "passed_at": f"2026-12-13T0{hour}:00:00Z"})
-    client.patch("/v1/bridges/paper-23m", json={"limits": {"deflection_ratio": 1e-6}},
+    client.patch("/v1/bridges/paper-23m", json={"limits": {"deck_acceleration_m_s2": 0.5}},
                  headers=ADMIN)
     client.post("/v1/passages", json={**BODY, "passed_at": "2026-12-13T09:00:00Z"})
     page1 = client.get("/v1/passages", params={"limit": 2}).json()
@@ -255,8 +256,15 @@ def test_cursor_out_of_range_is_422_before_streaming(client: TestClient, cursor:
 
 def test_largest_valid_cursor_gives_an_empty_page(client: TestClient) -> None:
     client.post("/v1/passages", json=BODY)
-    from app.services.passages import encode_cursor
-
     resp = client.get("/v1/passages", params={"cursor": encode_cursor(2**63 - 1)})
     assert resp.status_code == 200 and resp.json() == {"items": [], "next_cursor": None}
 
+
+def test_denormal_limit_is_refused_and_listing_keeps_working(client: TestClient) -> None:
+    resp = client.patch("/v1/bridges/paper-23m",
+                        json={"limits": {"deflection_ratio": 1e-320}}, headers=ADMIN)
+    assert resp.status_code == 422
+    assert resp.json()["detail"] == "limits.deflection_ratio: Input should be in [0.0001, 0.01]"
+    assert client.post("/v1/passages", json=BODY).status_code == 201
+    listing = client.get("/v1/passages")
+    assert listing.status_code == 200 and len(listing.json()["items"]) == 1

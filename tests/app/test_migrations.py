@@ -1,0 +1,91 @@
+"""Alembic: a real 0001 SQLite database upgrades to head (bridge section, limit bases)."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from collections.abc import Callable
+from pathlib import Path
+
+from alembic import command
+from alembic.config import Config
+from fastapi.testclient import TestClient
+
+import app.db
+from app.main import create_app
+from app.settings import Settings
+
+
+def _alembic(url: str) -> Config:
+    here = Path(app.db.__file__).resolve().parent
+    cfg = Config(str(here / "alembic.ini"))
+    cfg.set_main_option("script_location", str(here / "migrations"))
+    cfg.set_main_option("sqlalchemy.url", url)
+    return cfg
+
+
+LIMITS = {"deflection_ratio": 0.000625, "deck_acceleration_m_s2": 3.5,
+          "derailment_coefficient": 0.8, "wheel_unloading_rate": 0.6,
+          "carbody_vertical_acceleration_m_s2": 1.3, "carbody_lateral_acceleration_m_s2": 1.0}
+
+
+def _insert_0001_bridge(path: Path, bridge_id: str, limits: dict[str, float]) -> None:
+    with sqlite3.connect(path) as conn:
+        conn.execute(
+            "INSERT INTO bridges (id, name, span_m, elastic_modulus_pa, damping_ratio, limits, "
+            "active_model_version, created_at, updated_at) VALUES (?, ?, 23.1, 3.3e10, 0.021, ?, "
+            "NULL, '2026-12-01 00:00:00.000000', '2026-12-01 00:00:00.000000')",
+            (bridge_id, bridge_id, json.dumps(limits)),
+        )
+
+
+def test_upgrade_from_0001_fills_the_paper_section_and_resets_insane_limits(
+    tmp_path: Path, make_settings: Callable[..., Settings]
+) -> None:
+    path = tmp_path / "old.db"
+    url = f"sqlite:///{path}"
+    command.upgrade(_alembic(url), "0001")
+    _insert_0001_bridge(path, "paper-23m", LIMITS)
+    _insert_0001_bridge(path, "tiny", {**LIMITS, "deflection_ratio": 1e-320,
+                                       "wheel_unloading_rate": 5.0})
+    with sqlite3.connect(path) as conn:  # rows referencing bridges (foreign keys)
+        conn.execute("INSERT INTO models VALUES ('tiny', '7', '/nowhere', 'x', '{}', "
+                     "'2026-12-01 00:00:00.000000')")
+        conn.execute("INSERT INTO jobs VALUES ('j1', 'tiny', 'failed', 1.0, '', '{}', '7', "
+                     "NULL, 'gone', '2026-12-01 00:00:00.000000', NULL, NULL)")
+    command.upgrade(_alembic(url), "head")
+
+    with TestClient(create_app(make_settings(database_url=url))) as client:
+        paper = client.get("/v1/bridges/paper-23m").json()
+        tiny = client.get("/v1/bridges/tiny").json()
+        assert (paper["elastic_modulus_pa"], paper["damping_ratio"]) == (3.3e10, 0.021)
+        for bridge in (paper, tiny):
+            assert bridge["area_m2"] == 8.494 and bridge["inertia_vertical_m4"] == 6.78
+            assert bridge["inertia_lateral_m4"] == 80.296
+            assert bridge["torsion_constant_m4"] == 11.5 and bridge["density_kg_m3"] == 2500
+            assert bridge["extra_mass_kg_m"] == 16000 and bridge["poisson_ratio"] == 0.2
+            assert bridge["track_eccentricity_m"] == 2.5 and bridge["deck_width_m"] == 13.1
+            assert bridge["rail_height_above_shear_centre_m"] == 1.3
+        assert paper["limits"] == LIMITS, "sane limits are kept"
+        assert paper["limit_basis"]["deck_acceleration_m_s2"] == (
+            "EN 1990 A2 A2.4.4.2.1: 3.5 m/s² ballasted deck")
+        assert tiny["limits"] == {**LIMITS, "deflection_ratio": 0.000625}
+        assert tiny["limit_basis"]["deflection_ratio"] == (
+            "reset to the code value 0.000625 by migration 0002: stored value 1e-320 outside "
+            "[0.0001, 0.01]")
+        assert tiny["limit_basis"]["wheel_unloading_rate"].startswith(
+            "reset to the code value 0.6 by migration 0002: stored value 5.0 outside")
+        resp = client.patch("/v1/bridges/tiny", json={"area_m2": 9.0},
+                            headers={"X-API-Key": "test-admin-key"})
+        assert resp.status_code == 200 and resp.json()["area_m2"] == 9.0
+        assert client.post("/v1/passages", json={"bridge_id": "paper-23m",
+                                                 "speed_kmh": 300}).status_code == 201
+
+    with sqlite3.connect(path) as conn:
+        columns = {row[1]: row for row in conn.execute("PRAGMA table_info(bridges)")}
+    assert columns["area_m2"][3] == 1 and columns["area_m2"][4] == "8.494", (
+        "NOT NULL with the paper's value as server default")
+    command.downgrade(_alembic(url), "0001")
+    with sqlite3.connect(path) as conn:
+        names = {row[1] for row in conn.execute("PRAGMA table_info(bridges)")}
+    assert "area_m2" not in names and "limit_basis" not in names
