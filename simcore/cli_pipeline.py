@@ -1,4 +1,4 @@
-"""``generate``, ``train``, ``study`` and ``export`` subcommands of ``python -m simcore``.
+"""Pipeline subcommands of ``python -m simcore``: generate, train, study, export, card-schema.
 
 :func:`add_pipeline_commands` registers them on the main parser's subparsers; each sets
 ``func`` (:func:`dispatch`, returning the exit status, as the main CLI expects) and
@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from simcore.montecarlo.plans import DEFAULT_ENVELOPE, PLANS, PlanSpec
-from simcore.montecarlo.schema import DEFAULT_OUTPUTS, INPUT_SETS, PARAMETER_COLUMNS
+from simcore.montecarlo.schema import DEFAULT_OUTPUTS, PARAMETER_COLUMNS
 
 #: Exit status for every user error.
 USAGE_ERROR = 2
@@ -108,18 +108,15 @@ def cmd_generate(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def cmd_train(args: argparse.Namespace) -> dict[str, Any]:
-    """Train the multi-output surrogate; print held-out metrics; save the bundle."""
+    """Train the predictive surrogate; print held-out metrics; save the bundle."""
     from simcore.surrogate.training import train_surrogate
 
     trained = train_surrogate(
         Path(args.dataset),
-        features=_columns(args.features, INPUT_SETS),
         outputs=_columns(args.outputs) if args.outputs else None,
-        trainer=args.trainer,
-        hyperparameters={"hidden": args.hidden} if args.trainer != "gaussian_process" else {},
+        hyperparameters={"hidden": args.hidden, "variance_hidden": args.variance_hidden},
         test_fraction=args.test_fraction,
         seed=args.seed,
-        scatter_path=Path(args.scatter) if args.scatter else None,
     )
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     with open(args.out, "wb") as handle:
@@ -129,23 +126,47 @@ def cmd_train(args: argparse.Namespace) -> dict[str, Any]:
         "features": trained.features,
         "outputs": trained.outputs,
         "metrics": trained.metrics,
-        "irreducible_scatter": trained.scatter,
+        "surrogate_log_std": dict(
+            zip(trained.outputs, trained.estimator.surrogate_log_std_.tolist(), strict=True)
+        ),
     }
 
 
 def cmd_export(args: argparse.Namespace) -> dict[str, Any]:
-    """Write ``model.onnx`` + ``card.json`` for a trained bundle."""
+    """Gate a trained bundle on a validation dataset, then write ``model.onnx`` + ``card.json``.
+
+    A bundle that fails the gate is not written (exit status 2, the reasons on stderr).
+    """
     from simcore.surrogate.artifact import write_artifact
+    from simcore.surrogate.gate import check
 
     try:
         with open(args.bundle, "rb") as handle:
             trained = pickle.load(handle)
     except OSError as exc:
         raise ValueError(f"cannot read bundle {args.bundle}: {exc.strerror}") from exc
+    gate = None
+    if args.gate_dataset:
+        gate = check(trained, Path(args.gate_dataset),
+                     Path(args.active) if args.active else None)
+        if not gate.passed:
+            raise ValueError("the model fails the gate: " + "; ".join(gate.reasons))
     target = write_artifact(
-        trained, Path(args.models_dir), args.bridge_id, args.version, args.description
+        trained, Path(args.models_dir), args.bridge_id, args.version, args.description, gate
     )
-    return {"model_dir": str(target), "outputs": trained.outputs}
+    return {"model_dir": str(target), "outputs": trained.outputs,
+            "gate": None if gate is None else gate.model_dump(mode="json")}
+
+
+def cmd_card_schema(args: argparse.Namespace) -> dict[str, Any]:
+    """JSON Schema of the model card (app validates cards with it)."""
+    from simcore.surrogate.card import card_json_schema
+
+    schema = card_json_schema()
+    if args.out:
+        Path(args.out).write_text(json.dumps(schema, indent=2, sort_keys=True) + "\n",
+                                  encoding="utf-8")
+    return schema
 
 
 def cmd_study(args: argparse.Namespace) -> dict[str, Any]:
@@ -169,7 +190,7 @@ def cmd_study(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def add_pipeline_commands(subparsers: argparse._SubParsersAction) -> None:
-    """Register ``generate``, ``train``, ``study`` and ``export`` on ``subparsers``."""
+    """Register the pipeline subcommands on ``subparsers``."""
     gen = subparsers.add_parser("generate", help="run or resume a Monte-Carlo campaign")
     gen.add_argument("--plan", choices=PLANS, default="table3")
     gen.add_argument("--n-samples", type=int, required=True)
@@ -194,24 +215,18 @@ def add_pipeline_commands(subparsers: argparse._SubParsersAction) -> None:
     gen.add_argument("--no-progress", action="store_true", help="no progress bar")
     gen.set_defaults(func=dispatch, pipeline_handler=cmd_generate)
 
-    train = subparsers.add_parser("train", help="train the multi-output surrogate")
+    train = subparsers.add_parser("train", help="train the predictive surrogate")
     train.add_argument("dataset")
     train.add_argument("--out", required=True, help="pickled bundle for `export`")
     train.add_argument(
-        "--features", default="4", help="input set 10, 4 or 3 (paper Table 4) or a comma list"
-    )
-    train.add_argument(
         "--outputs", help=f"comma list (default: those of {','.join(DEFAULT_OUTPUTS)} present)"
     )
-    train.add_argument(
-        "--trainer",
-        default="bayesian_regularization",
-        choices=("bayesian_regularization", "levenberg_marquardt", "mlp", "gaussian_process"),
-    )
-    train.add_argument("--hidden", type=int, default=10)
-    train.add_argument("--test-fraction", type=float, default=0.2)
+    train.add_argument("--hidden", type=int, default=10, help="neurons of each mean network")
+    train.add_argument("--variance-hidden", type=int, default=4,
+                       help="neurons of each log-variance network")
+    train.add_argument("--test-fraction", type=float, default=0.2,
+                       help="held-out share: calibrates the surrogate error, gives the metrics")
     train.add_argument("--seed", type=int, default=0)
-    train.add_argument("--scatter", help="scatter-plan dataset for the irreducible scatter")
     train.set_defaults(func=dispatch, pipeline_handler=cmd_train)
 
     export = subparsers.add_parser("export", help="write model.onnx + card.json")
@@ -220,7 +235,14 @@ def add_pipeline_commands(subparsers: argparse._SubParsersAction) -> None:
     export.add_argument("--version", required=True)
     export.add_argument("--models-dir", default="models")
     export.add_argument("--description", default="")
+    export.add_argument("--gate-dataset",
+                        help="fresh validation dataset: the model is written only if it passes")
+    export.add_argument("--active", help="active model directory the candidate must match")
     export.set_defaults(func=dispatch, pipeline_handler=cmd_export)
+
+    schema = subparsers.add_parser("card-schema", help="JSON Schema of card.json")
+    schema.add_argument("--out", help="also write it to this file")
+    schema.set_defaults(func=dispatch, pipeline_handler=cmd_card_schema)
 
     study = subparsers.add_parser("study", help="paper sections 4.1-4.2 network study")
     study.add_argument("--dataset", required=True, help="pool of >= max(volumes) samples")

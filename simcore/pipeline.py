@@ -1,4 +1,10 @@
-"""Retrain pipeline the service calls: campaign -> scatter -> training -> atomic export."""
+"""Retrain pipeline the service calls: campaign -> validation campaign -> training -> gate ->
+atomic export.
+
+A retrain earns activation: the candidate is measured on a second campaign with independent
+seeds, against the thresholds of :mod:`simcore.surrogate.gate` and against the active model on
+the same passages. A rejected candidate raises :class:`GateRejected` and is never written.
+"""
 
 from __future__ import annotations
 
@@ -11,19 +17,29 @@ from typing import Any
 from simcore.montecarlo.campaign import run_campaign
 from simcore.montecarlo.plans import PlanSpec
 from simcore.surrogate.artifact import ArtifactExistsError, write_artifact
+from simcore.surrogate.card import GateThresholds
+from simcore.surrogate.gate import DEFAULT_THRESHOLDS, GateRejected, check
 from simcore.surrogate.training import train_surrogate
 
-#: Plans a retrain may use (the scatter plan is a by-product, not a training set).
+#: Plans a retrain may use.
 RETRAIN_PLANS: tuple[str, ...] = ("table3", "envelope")
-#: Irregularity seeds of the irreducible-scatter measurement.
-N_SCATTER_SEEDS = 20
+#: Fewest training passages of a retrain: 20 % of them calibrate the surrogate's own error.
+MIN_RETRAIN_SAMPLES = 100
+#: Offset of the validation campaign's seed: its passages share no seed with the training's.
+VALIDATION_SEED_OFFSET = 1_000_003
 #: Passage settings of every retrain campaign besides the bridge: the paper's train and track.
 BASE_CONFIG: dict[str, Any] = {
     "train": {"model": "car31"},
     "irregularity": {"spectrum": "german_low", "min_wavelength_m": 1.0, "max_wavelength_m": 80.0},
 }
-#: Shares of the progress bar: campaign, scatter, training and export.
-_CAMPAIGN_SHARE, _SCATTER_SHARE = 0.85, 0.10
+#: Shares of the progress bar: training campaign, validation campaign; training and the gate
+#: take the rest.
+_CAMPAIGN_SHARE, _VALIDATION_SHARE = 0.75, 0.20
+
+
+def validation_size(n_samples: int, thresholds: GateThresholds = DEFAULT_THRESHOLDS) -> int:
+    """Passages of the validation campaign of a retrain on ``n_samples``."""
+    return max(thresholds.min_validation_samples, n_samples // 4)
 
 
 def campaign_dir(models_dir: Path, bridge_id: str, base: Mapping[str, Any]) -> Path:
@@ -46,8 +62,11 @@ def retrain(
     version: str,
     progress: Callable[[float, str], None] | None = None,
     workers: int | None = None,
+    active_model_dir: Path | None = None,
+    base_config: Mapping[str, Any] | None = None,
+    thresholds: GateThresholds = DEFAULT_THRESHOLDS,
 ) -> Path:
-    """Simulate a campaign for ``bridge``, train the default surrogate, export a new version.
+    """Simulate campaigns for ``bridge``, train, gate, and export a new version if it passes.
 
     Parameters
     ----------
@@ -58,7 +77,8 @@ def retrain(
     plan : {"table3", "envelope"}
         Sampling plan of the training campaign.
     n_samples : int
-        Passages to simulate (>= 10).
+        Training passages (>= :data:`MIN_RETRAIN_SAMPLES`); the validation campaign adds
+        :func:`validation_size` more.
     seed : int
         Campaign seed; also seeds the train/test split and the initial weights.
     models_dir : Path
@@ -69,6 +89,13 @@ def retrain(
         ``progress(fraction, message)`` with fraction in [0, 1].
     workers : int or None
         Local worker processes of the campaign (None: all cores).
+    active_model_dir : Path or None
+        The bridge's active model, which the candidate must not be worse than.
+    base_config : mapping or None
+        Passage settings besides the bridge (default :data:`BASE_CONFIG`: the paper's train
+        and track).
+    thresholds : GateThresholds
+        The gate's thresholds.
 
     Returns
     -------
@@ -81,19 +108,23 @@ def retrain(
         Unknown plan, too few samples, or an invalid bridge config.
     ArtifactExistsError
         If the version exists already (checked before any simulation).
+    GateRejected
+        If the candidate fails the gate; ``.result`` holds its metrics and reasons.
     """
     if plan not in RETRAIN_PLANS:
         raise ValueError(f"plan must be one of {', '.join(RETRAIN_PLANS)}, not {plan!r}")
-    if n_samples < 10:
-        raise ValueError("n_samples must be >= 10")
+    if n_samples < MIN_RETRAIN_SAMPLES:
+        raise ValueError(f"n_samples must be >= {MIN_RETRAIN_SAMPLES}")
     models_dir = Path(models_dir)
     if (models_dir / bridge_id / version).exists():
         raise ArtifactExistsError(f"model version {models_dir / bridge_id / version} exists")
     report = progress or (lambda fraction, message: None)
-    base = {**BASE_CONFIG, "bridge": dict(bridge)}
+    base = {**(BASE_CONFIG if base_config is None else base_config), "bridge": dict(bridge)}
     work = campaign_dir(models_dir, bridge_id, base)
     dataset = work / f"{plan}-n{n_samples}-seed{seed}.csv"
-    scatter = work / f"scatter-n{N_SCATTER_SEEDS}-seed{seed}.csv"
+    n_validation = validation_size(n_samples, thresholds)
+    validation_seed = seed + VALIDATION_SEED_OFFSET
+    validation = work / f"{plan}-n{n_validation}-seed{validation_seed}.csv"
     report(0.0, f"campaign of {n_samples} passages ({plan})")
     run_campaign(
         PlanSpec(plan, n_samples, seed),  # type: ignore[arg-type]
@@ -104,24 +135,31 @@ def retrain(
         progress=lambda f, m: report(_CAMPAIGN_SHARE * f, f"campaign: {m}"),
     )
     run_campaign(
-        PlanSpec("scatter", N_SCATTER_SEEDS, seed),
+        PlanSpec(plan, n_validation, validation_seed),  # type: ignore[arg-type]
         base,
-        scatter,
+        validation,
         workers=workers,
         progress_bar=False,
-        progress=lambda f, m: report(_CAMPAIGN_SHARE + _SCATTER_SHARE * f, f"scatter: {m}"),
+        progress=lambda f, m: report(_CAMPAIGN_SHARE + _VALIDATION_SHARE * f, f"validation: {m}"),
     )
-    report(_CAMPAIGN_SHARE + _SCATTER_SHARE, "training the surrogate")
-    trained = train_surrogate(dataset, seed=seed, scatter_path=scatter)
+    report(_CAMPAIGN_SHARE + _VALIDATION_SHARE, "training the surrogate")
+    trained = train_surrogate(dataset, seed=seed)
+    report(0.98, "checking the candidate on the validation campaign")
+    result = check(trained, validation, active_model_dir, thresholds)
+    if not result.passed:
+        raise GateRejected(result)
     target = write_artifact(
         trained,
         models_dir,
         bridge_id,
         version,
-        description=f"retrained on {trained.dataset['n_samples']} {plan} passages, seed {seed}",
+        description=f"retrained on {trained.dataset['n_samples']} {plan} passages, seed {seed}; "
+        f"gate passed on {n_validation} validation passages",
+        gate=result,
     )
     report(1.0, f"exported {target}")
     return target
 
 
-__all__ = ["ArtifactExistsError", "retrain"]
+__all__ = ["ArtifactExistsError", "GateRejected", "MIN_RETRAIN_SAMPLES", "retrain",
+           "validation_size"]

@@ -102,6 +102,13 @@ class PredictiveDistribution:
         """Expected response over irregularity samples, :math:`e^{\\mu + \\sigma_a^2/2}`."""
         return np.exp(self.log_location + 0.5 * self.log_scale_passage**2)
 
+    def columns(self, indices: Sequence[int]) -> PredictiveDistribution:
+        """The distribution of the outputs at ``indices`` only."""
+        picked = list(indices)
+        return PredictiveDistribution(self.log_location[:, picked],
+                                      self.log_scale_passage[:, picked],
+                                      self.log_scale[:, picked])
+
     def quantile(self, q: float) -> FloatArray:
         """Quantile ``q`` of one passage's response (with the surrogate's error)."""
         return np.exp(self.log_location + float(special.ndtri(q)) * self.log_scale)

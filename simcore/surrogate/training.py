@@ -1,4 +1,9 @@
-"""Train the multi-output surrogate on a dataset and keep what the model card needs."""
+"""Train the predictive surrogate on a dataset and keep what the model card needs.
+
+The paper's single-number trainers (:data:`TRAINERS`) stay for the study of paper 4.1-4.2
+(:mod:`simcore.surrogate.study`); the shipped and retrained models are
+:class:`~simcore.surrogate.predictive.PredictiveSurrogate`.
+"""
 
 from __future__ import annotations
 
@@ -10,15 +15,18 @@ from typing import Any
 import numpy as np
 from sklearn.base import BaseEstimator
 
+from simcore.config import BridgeConfig, TrainConfig
 from simcore.montecarlo.dataset import Dataset, read_dataset, sha256_file
 from simcore.montecarlo.schema import DEFAULT_FEATURES, DEFAULT_OUTPUTS, UNITS
 from simcore.surrogate.bayesian import BayesianRegularizationRegressor
 from simcore.surrogate.comparison import GaussianProcessSurrogateRegressor, MLPSurrogateRegressor
 from simcore.surrogate.levenberg_marquardt import LevenbergMarquardtRegressor
-from simcore.surrogate.metrics import regression_metrics
-from simcore.surrogate.multioutput import MultiOutputSurrogate
-from simcore.surrogate.network import TanhNetwork
+from simcore.surrogate.network import FloatArray
+from simcore.surrogate.physics import PhysicsScaling
+from simcore.surrogate.predictive import PredictiveDistribution, PredictiveSurrogate
 
+#: Hyper-parameters of the predictive surrogate recorded in the card.
+HYPERPARAMETERS: tuple[str, ...] = ("hidden", "variance_hidden", "max_epochs", "random_state")
 TRAINERS: dict[str, type[BaseEstimator]] = {
     "bayesian_regularization": BayesianRegularizationRegressor,
     "levenberg_marquardt": LevenbergMarquardtRegressor,
@@ -29,65 +37,54 @@ TRAINERS: dict[str, type[BaseEstimator]] = {
 
 @dataclass
 class TrainedSurrogate:
-    """A fitted multi-output surrogate with its provenance and held-out metrics.
+    """A fitted predictive surrogate with its provenance and held-out metrics.
 
     Attributes
     ----------
-    estimator : MultiOutputSurrogate
-        One fitted network per output.
+    estimator : PredictiveSurrogate
+        Physics-normalised lognormal model of every output, calibrated on the held-out split.
     features, outputs : list of str
         Input and output column names, in model order.
     metrics : dict
-        Held-out metrics per output (:func:`~simcore.surrogate.metrics.regression_metrics`).
-    scatter : dict
-        Irreducible scatter per output: ``std`` [output unit] and ``cov`` [1] of the output over
-        irregularity seeds at fixed parameters, ``n_seeds``; None values when not measured.
+        Held-out metrics per output (:func:`distribution_metrics`).
     dataset : dict
-        ``file``, ``sha256``, ``n_samples``, ``plan``, ``seed`` of the training data and
-        ``scatter_file``, the scatter-plan dataset (or None).
-    trainer : str
-        Key of :data:`TRAINERS`.
+        ``file``, ``sha256``, ``n_samples``, ``plan``, ``seed`` of the training data.
     hyperparameters : dict
-        The trainer's parameters.
+        The estimator's parameters (JSON values).
     bridge, irregularity : dict
         Bridge and irregularity configs the data were made with.
     units : dict
         Unit of every feature and output.
+    envelope : dict
+        Sampling envelope ``(min, max)`` per feature when the data come from an envelope plan.
     """
 
-    estimator: MultiOutputSurrogate
+    estimator: PredictiveSurrogate
     features: list[str]
     outputs: list[str]
     metrics: dict[str, dict[str, float | int]]
-    scatter: dict[str, dict[str, float | int | None]]
     dataset: dict[str, Any]
-    trainer: str
     hyperparameters: dict[str, Any]
     bridge: dict[str, Any] = field(default_factory=dict)
     irregularity: dict[str, Any] = field(default_factory=dict)
     units: dict[str, str] = field(default_factory=lambda: dict(UNITS))
-    #: Sampling envelope ``(min, max)`` per feature when the data come from an envelope plan.
     envelope: dict[str, tuple[float, float]] = field(default_factory=dict)
+    #: Range of each feature in the training data.
+    data_ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
 
-    def networks(self) -> list[TanhNetwork]:
-        """The per-output networks, in output order (raises TypeError if not exportable)."""
-        return self.estimator.networks_
+    trainer = "predictive_lognormal"
 
     def feature_ranges(self) -> list[tuple[float, float]]:
-        """Validity range ``(min, max)`` of every feature, in its unit.
+        """Validated range ``(min, max)`` of every feature, in its unit.
 
         The sampling envelope where the plan had one (a space-filling design covers it up to
         its edges, so 200 and 380 km/h are inside an envelope of 200-380 km/h), else the range
         of the training data.
         """
-        scaling = self.networks()[0].x_scaling
-        data = zip(self.features, scaling.data_min, scaling.data_max, strict=True)
-        return [
-            self.envelope.get(name, (float(lo), float(hi))) for name, lo, hi in data
-        ]
+        return [self.envelope.get(name, self.data_ranges[name]) for name in self.features]
 
     def predict(self, x: np.ndarray) -> np.ndarray:
-        """Raw predictions ``(n, n_outputs)`` for raw features ``(n, n_features)``."""
+        """Expected responses ``(n, n_outputs)`` for raw features ``(n, n_features)``."""
         return self.estimator.predict(x)
 
 
@@ -149,42 +146,102 @@ def _display_path(path: Path) -> str:
         return str(resolved)
 
 
+def distribution_metrics(
+    y: FloatArray, dist: PredictiveDistribution, outputs: Sequence[str]
+) -> dict[str, dict[str, float | int]]:
+    """Held-out metrics per output of a predictive distribution against observed passages.
+
+    Returns
+    -------
+    dict
+        Per output: ``n``; ``mean_abs_rel_error``, ``max_abs_rel_error`` of the expected
+        value [1]; ``rmse`` [output unit]; ``skill``, :math:`R^2 = 1 - MSE / Var(y)` (0: no
+        better than the constant mean); ``coverage_90``, the share of observations inside
+        the predicted [5 %, 95 %] interval of one passage.
+    """
+    expected = dist.expected
+    low, high = dist.quantile(0.05), dist.quantile(0.95)
+    result: dict[str, dict[str, float | int]] = {}
+    for k, name in enumerate(outputs):
+        rel = np.abs(expected[:, k] / y[:, k] - 1.0)
+        mse = float(np.mean((expected[:, k] - y[:, k]) ** 2))
+        variance = float(np.var(y[:, k]))
+        result[name] = {
+            "n": int(len(y)),
+            "mean_abs_rel_error": float(np.mean(rel)),
+            "max_abs_rel_error": float(np.max(rel)),
+            "rmse": float(np.sqrt(mse)),
+            "skill": 1.0 - mse / variance if variance > 0 else 0.0,
+            "coverage_90": float(np.mean((y[:, k] >= low[:, k]) & (y[:, k] <= high[:, k]))),
+        }
+    return result
+
+
+def fit_predictive(
+    x: FloatArray,
+    y: FloatArray,
+    outputs: Sequence[str],
+    physics: PhysicsScaling | None = None,
+    hyperparameters: Mapping[str, Any] | None = None,
+    test_fraction: float = 0.2,
+    seed: int = 0,
+) -> tuple[PredictiveSurrogate, dict[str, dict[str, float | int]]]:
+    """Fit a :class:`PredictiveSurrogate` on a random split, calibrate and measure it.
+
+    The held-out split sets the surrogate's own error :math:`\\sigma_e` and gives the
+    metrics. Returns ``(estimator, metrics)``.
+
+    Raises
+    ------
+    ValueError
+        Too few samples (fewer than 10), an unknown hyper-parameter, or a target <= 0.
+    """
+    if len(x) < 10:
+        raise ValueError(f"only {len(x)} successful samples, need >= 10")
+    template = PredictiveSurrogate(physics=physics, outputs=tuple(outputs))
+    unknown = set(hyperparameters or {}) - set(template.get_params())
+    if unknown:
+        raise ValueError(f"the predictive surrogate has no parameter {', '.join(sorted(unknown))}")
+    params = {**(hyperparameters or {}), "random_state": seed}
+    train, test = split_indices(len(x), test_fraction, seed)
+    estimator = template.set_params(**params).fit(x[train], y[train])
+    estimator.calibrate(x[test], y[test])
+    metrics = distribution_metrics(y[test], estimator.predict_distribution(x[test]), outputs)
+    return estimator, metrics
+
+
 def train_surrogate(
     dataset_path: Path,
     features: Sequence[str] = DEFAULT_FEATURES,
     outputs: Sequence[str] | None = None,
-    trainer: str = "bayesian_regularization",
     hyperparameters: Mapping[str, Any] | None = None,
     test_fraction: float = 0.2,
     seed: int = 0,
-    scatter_path: Path | None = None,
 ) -> TrainedSurrogate:
-    """Fit one network per output on the training split; measure it on the held-out split.
+    """Fit the predictive surrogate on a dataset's training split; measure it on the rest.
 
     Parameters
     ----------
     dataset_path : Path
-        Monte-Carlo dataset CSV.
+        Monte-Carlo dataset CSV (its sidecar's base config gives the bridge and train).
     features : sequence of str
-        Input columns.
+        Input columns: the four plan parameters, in :data:`DEFAULT_FEATURES` order.
     outputs : sequence of str or None
         Output columns; None takes the default outputs present in the dataset.
-    trainer : str
-        Key of :data:`TRAINERS`.
     hyperparameters : mapping or None
-        Trainer parameters (e.g. ``{"hidden": 10}``).
+        :class:`PredictiveSurrogate` parameters (e.g. ``{"hidden": 10}``).
     test_fraction : float
-        Held-out share for the card's metrics.
+        Held-out share for the calibration and the card's metrics.
     seed : int
         Seeds the split and the initial weights.
-    scatter_path : Path or None
-        A scatter-plan dataset for the irreducible scatter.
 
     Raises
     ------
     ValueError
         If the dataset has too few successful samples or lacks a requested column.
     """
+    if tuple(features) != DEFAULT_FEATURES:
+        raise ValueError(f"the predictive surrogate takes {', '.join(DEFAULT_FEATURES)}")
     dataset = read_dataset(dataset_path)
     chosen = available_outputs(dataset) if outputs is None else list(outputs)
     if not chosen:
@@ -193,17 +250,17 @@ def train_surrogate(
     if missing:
         raise ValueError(f"{dataset_path} lacks finite values of {', '.join(missing)}")
     x, y = dataset.matrix(list(features)), dataset.matrix(chosen)
-    if len(x) < 10:
-        raise ValueError(f"{dataset_path} has only {len(x)} successful samples, need >= 10")
-    train, test = split_indices(len(x), test_fraction, seed)
-    params = dict(hyperparameters or {})
-    estimator = MultiOutputSurrogate(make_trainer(trainer, params, seed)).fit(x[train], y[train])
-    predicted = estimator.predict(x[test])
-    metrics = {
-        name: regression_metrics(y[test, k], predicted[:, k]) for k, name in enumerate(chosen)
-    }
-    scatter = scatter_of(read_dataset(scatter_path) if scatter_path else None, chosen)
     base = dataset.meta.get("base_config", {})
+    physics = PhysicsScaling.for_passage(
+        BridgeConfig.model_validate(base.get("bridge", {})),
+        TrainConfig.model_validate(base.get("train", {})),
+    )
+    try:
+        estimator, metrics = fit_predictive(
+            x, y, chosen, physics, hyperparameters, test_fraction, seed
+        )
+    except ValueError as exc:
+        raise ValueError(f"{dataset_path}: {exc}") from exc
     irregularity = {k: v for k, v in base.get("irregularity", {}).items() if k != "seed"}
     plan = dataset.meta.get("plan", {})
     envelope = {
@@ -211,48 +268,48 @@ def train_surrogate(
         for name, bounds in (plan.get("envelope") or {}).items()
         if plan.get("plan") == "envelope" and name in features
     }
+    params = estimator.get_params()
     return TrainedSurrogate(
         estimator=estimator,
         features=list(features),
         outputs=chosen,
         metrics=metrics,
-        scatter=scatter,
         dataset={
             "file": _display_path(Path(dataset_path)),
             "sha256": sha256_file(dataset_path),
             "n_samples": len(x),
-            "plan": dataset.meta.get("plan", {}).get("plan"),
+            "plan": plan.get("plan"),
             "seed": dataset.meta.get("seed"),
-            "scatter_file": _display_path(Path(scatter_path)) if scatter_path else None,
         },
-        trainer=trainer,
-        hyperparameters={**estimator.estimators_[0].get_params(), "random_state": seed},
+        hyperparameters={k: params[k] for k in HYPERPARAMETERS},
         bridge=base.get("bridge", {}),
         envelope=envelope,
         irregularity=irregularity,
+        data_ranges={
+            name: (float(x[:, k].min()), float(x[:, k].max())) for k, name in enumerate(features)
+        },
     )
 
 
 def evaluate_on(trained: TrainedSurrogate, dataset_path: Path) -> dict[str, dict[str, Any]]:
-    """Metrics of ``trained`` on another dataset (e.g. 100 fresh samples, paper 4.2).
+    """Metrics of ``trained`` on another dataset (e.g. fresh samples, paper 4.2).
 
     Returns
     -------
     dict
-        Per output: :func:`~simcore.surrogate.metrics.regression_metrics` plus
+        Per output present in the dataset: :func:`distribution_metrics` plus
         ``n_over_8_percent`` and ``n_over_10_percent`` (counts of :math:`|\\hat y/y - 1|` above).
     """
     dataset = read_dataset(dataset_path)
+    names = [name for name in trained.outputs if dataset.has_values(name)]
     x = dataset.matrix(trained.features)
-    predicted = trained.predict(x)
-    result = {}
-    for k, name in enumerate(trained.outputs):
-        if not dataset.has_values(name):
-            continue
-        truth = dataset.matrix([name])[:, 0]
-        metrics: dict[str, Any] = regression_metrics(truth, predicted[:, k])
-        rel = np.abs(predicted[:, k] / truth - 1.0)
-        metrics["n_over_8_percent"] = int(np.sum(rel > 0.08))
-        metrics["n_over_10_percent"] = int(np.sum(rel > 0.10))
-        result[name] = metrics
+    dist = trained.estimator.predict_distribution(x)
+    columns = [trained.outputs.index(name) for name in names]
+    picked = dist.columns(columns)
+    y = dataset.matrix(names)
+    result: dict[str, dict[str, Any]] = dict(distribution_metrics(y, picked, names))
+    rel = np.abs(picked.expected / y - 1.0)
+    for k, name in enumerate(names):
+        result[name]["n_over_8_percent"] = int(np.sum(rel[:, k] > 0.08))
+        result[name]["n_over_10_percent"] = int(np.sum(rel[:, k] > 0.10))
     return result
