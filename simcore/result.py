@@ -31,7 +31,9 @@ class PassageResult:
     midspan_lateral_displacement_m: np.ndarray
     #: Vertical deck acceleration at mid-span, zero-phase low-pass filtered at ``cutoff_hz``.
     deck_acceleration_m_s2: np.ndarray
-    cutoff_hz: float  #: acceleration low-pass cut-off [Hz]
+    #: Upper edge of the acceleration band [Hz]: every mode below passes the filter at >= 0.977.
+    band_hz: float
+    cutoff_hz: float  #: cut-off of the acceleration low-pass filter [Hz] (gain 0.5)
     converged: bool
     iterations: int
     wall_time_s: float
@@ -65,7 +67,8 @@ class PassageResult:
             "max_midspan_lateral_displacement_m": float(
                 np.max(np.abs(self.midspan_lateral_displacement_m))),
             "max_deck_acceleration_m_s2": float(np.max(np.abs(self.deck_acceleration_m_s2))),
-            "frequency_band_hz": [0.0, float(self.cutoff_hz)],
+            "frequency_band_hz": [0.0, float(self.band_hz)],
+            "acceleration_filter_cutoff_hz": float(self.cutoff_hz),
             "irregularity_band_m": (None if self.irregularity_band_m is None
                                     else [float(b) for b in self.irregularity_band_m]),
             "converged": bool(self.converged),

@@ -31,8 +31,14 @@ from simcore.newmark import NewmarkResult, newmark_lti, newmark_modal
 
 logger = logging.getLogger(__name__)
 
-#: Lowest acceleration cut-off [Hz] (EN 1990 A2: at least 30 Hz).
-MIN_CUTOFF_HZ = 30.0
+#: Lowest upper edge of the deck-acceleration band [Hz] (EN 1990 A2, A2.4.4.2.1: 30 Hz).
+MIN_BAND_HZ = 30.0
+#: Order of the zero-phase Butterworth low-pass applied to accelerations.
+FILTER_ORDER = 4
+#: Filter cut-off over the band edge. ``sosfiltfilt`` of an order-n Butterworth has the gain
+#: :math:`1 / (1 + (f/f_c)^{2n})`; at :math:`f_c = 1.6 f_{max}` and n = 4 a mode at the band
+#: edge :math:`f_{max}` passes at 0.977 (>= 0.97 needs :math:`f_c >= 1.545 f_{max}`).
+CUTOFF_OVER_BAND = 1.6
 
 
 @dataclass(frozen=True)
@@ -49,7 +55,8 @@ class BridgeBasis:
     modal: bool
     omegas: np.ndarray  #: (n_basis,) modal circular frequencies [rad/s] (modal basis only)
     zetas: np.ndarray  #: (n_basis,) modal damping ratios [-] (modal basis only)
-    cutoff_hz: float  #: acceleration low-pass cut-off [Hz]
+    band_hz: float  #: upper edge of the acceleration band, every mode below counts fully [Hz]
+    cutoff_hz: float  #: cut-off of the acceleration low-pass filter [Hz]
 
     @property
     def size(self) -> int:
@@ -64,34 +71,48 @@ class BridgeBasis:
         return self.bridge.mass, self.bridge.damping, self.bridge.stiffness
 
 
-def acceleration_cutoff_hz(bridge: BridgeModel) -> float:
-    r"""Low-pass cut-off for deck accelerations [Hz] (DESIGN.md section 4).
+def acceleration_band_hz(bridge: BridgeModel) -> float:
+    r"""Upper edge of the deck-acceleration band [Hz] (EN 1990 A2, A2.4.4.2.1; DESIGN.md 4).
 
-    .. math:: f_c = \max(30\,\mathrm{Hz},\ 1.5 f_1,\ f_3)
+    .. math:: f_{max} = \max(30\,\mathrm{Hz},\ 1.5 f_1,\ f_3)
 
-    with :math:`f_1, f_3` the first and third vertical bending frequencies.
+    with :math:`f_1, f_3` the first and third vertical bending frequencies. Every mode up to
+    :math:`f_{max}` must count fully in the deck acceleration.
     """
     modes = bridge.all_modes
     vertical = modes.frequencies_hz[np.array(modes.kinds) == "vertical"]
     f3 = float(vertical[2]) if vertical.size >= 3 else float(vertical[-1])
-    return max(MIN_CUTOFF_HZ, 1.5 * float(vertical[0]), f3)
+    return max(MIN_BAND_HZ, 1.5 * float(vertical[0]), f3)
+
+
+def acceleration_cutoff_hz(bridge: BridgeModel) -> float:
+    """Cut-off of the acceleration low-pass filter [Hz]: :data:`CUTOFF_OVER_BAND` times
+    :func:`acceleration_band_hz`, so that the band passes at a gain >= 0.977 (66.4 Hz band,
+    106.2 Hz cut-off for the default bridge)."""
+    return CUTOFF_OVER_BAND * acceleration_band_hz(bridge)
 
 
 def select_basis(bridge: BridgeModel, n_modes: int | None) -> BridgeBasis:
     """The lowest ``n_modes`` modes, or every free FE DOF for ``None``.
 
-    Logs a warning when the highest kept mode lies below the acceleration cut-off, since the
-    filtered deck acceleration then misses part of its band.
+    Logs a warning when a mode below the acceleration filter cut-off is left out, since the
+    filter would pass it (at >= 0.5). The default 12 modes of the default bridge reach
+    101.6 Hz; the first one left out is at 112.4 Hz, above the 106.2 Hz cut-off.
     """
-    cutoff = acceleration_cutoff_hz(bridge)
+    band = acceleration_band_hz(bridge)
+    cutoff = CUTOFF_OVER_BAND * band
     if n_modes is None:
         n = bridge.free_dofs.size
-        return BridgeBasis(bridge, np.eye(n), False, np.zeros(0), np.zeros(0), cutoff)
+        return BridgeBasis(bridge, np.eye(n), False, np.zeros(0), np.zeros(0), band, cutoff)
+    needed = int(np.count_nonzero(bridge.all_modes.frequencies_hz <= cutoff))
     modes = bridge.modes(n_modes)
-    if modes.frequencies_hz[-1] < cutoff:
-        logger.warning("highest of %d modes is %.1f Hz, below the acceleration cut-off %.1f Hz",
-                       modes.frequencies_hz.size, modes.frequencies_hz[-1], cutoff)
-    return BridgeBasis(bridge, modes.shapes, True, modes.omegas, modes.damping_ratios, cutoff)
+    if modes.frequencies_hz.size < needed:
+        logger.warning(
+            "%d modes kept (up to %.1f Hz), but %d lie below the acceleration filter cut-off "
+            "%.1f Hz: the filtered deck acceleration misses part of its band",
+            modes.frequencies_hz.size, modes.frequencies_hz[-1], needed, cutoff)
+    return BridgeBasis(bridge, modes.shapes, True, modes.omegas, modes.damping_ratios, band,
+                       cutoff)
 
 
 @dataclass(frozen=True)
@@ -283,19 +304,24 @@ class MidspanHistories:
     acceleration_raw_m_s2: np.ndarray  #: the same before filtering
 
 
-def lowpass(signal: np.ndarray, dt: float, cutoff_hz: float, *, order: int = 4) -> np.ndarray:
+def lowpass(signal: np.ndarray, dt: float, cutoff_hz: float, *, order: int = FILTER_ORDER
+            ) -> np.ndarray:
     """Zero-phase Butterworth low-pass (``sosfiltfilt``) along axis 0.
+
+    ``cutoff_hz`` [Hz] is the design (-3 dB) cut-off of the order-``order`` Butterworth; run
+    forward and backward, its gain is :math:`1 / (1 + (f/f_c)^{2n})`, 0.5 at the cut-off.
 
     Returns the signal unchanged when the cut-off is at or above the Nyquist frequency, or the
     signal is too short to filter.
     """
     nyquist = 0.5 / dt
     x = np.asarray(signal, dtype=float)
-    sos = scipy.signal.butter(order, min(cutoff_hz / nyquist, 1.0), output="sos")
-    if cutoff_hz >= nyquist or x.shape[0] <= 3 * (2 * sos.shape[0] + 1):
+    n_sections = (order + 1) // 2
+    if cutoff_hz >= nyquist or x.shape[0] <= 3 * (2 * n_sections + 1):  # sosfiltfilt padlen
         logger.warning("low-pass at %.1f Hz skipped (Nyquist %.1f Hz, %d samples)",
                        cutoff_hz, nyquist, x.shape[0])
         return x.copy()
+    sos = scipy.signal.butter(order, cutoff_hz / nyquist, output="sos")
     return scipy.signal.sosfiltfilt(sos, x, axis=0)
 
 

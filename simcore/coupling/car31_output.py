@@ -7,9 +7,10 @@ Indices, maxima over the wheels while they are on the bridge:
     \frac{\Delta P}{P} = \frac{P_0 - P}{P_0}, \qquad \frac{Q}{P} = \frac{|H|}{P}
 
 with :math:`P` the wheel load and :math:`H` the lateral wheel-rail force of the same wheel;
-car-body accelerations on the floor above each bogie centre, zero-phase low-pass filtered at
-the bridge's acceleration cut-off (band 0 - ``cutoff_hz``), maxima while any wheelset of the
-car is on the bridge. dP/P and Q/P use wheel forces low-passed at
+car-body accelerations on the floor above each bogie centre, zero-phase low-pass filtered like
+the deck acceleration (band 0 - ``band_hz`` counted fully, filter cut-off ``cutoff_hz``; see
+:mod:`simcore.coupling.bridge_response`), maxima while any wheelset of the car is on the
+bridge. dP/P and Q/P use wheel forces low-passed at
 ``solver.wheel_force_cutoff_hz`` (EN 14363: 20 Hz); the raw maxima are reported alongside.
 """
 
@@ -101,7 +102,8 @@ def build_result(
     on = (layout.x_m >= 0.0) & (layout.x_m <= config.bridge.span_m)
     info = {"model": "car31", "n_cars": train.n_cars, "wheelsets": WHEELSETS_PER_CAR
             * train.n_cars, "approach_length_m": config.train.approach_length_m,
-            "carbody_acceleration_band_hz": [0.0, basis.cutoff_hz],
+            "carbody_acceleration_band_hz": [0.0, basis.band_hz],
+            "carbody_acceleration_filter_cutoff_hz": basis.cutoff_hz,
             "wheel_force_band_hz": [0.0, config.solver.wheel_force_cutoff_hz],
             "creep_formulation": "paper eq. 5 (no sway-yaw coupling)", **solver_info}
     result = bridge_result(

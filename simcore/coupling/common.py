@@ -69,6 +69,7 @@ def bridge_result(
         midspan_displacement_under_track_m=mid.displacement_under_track_m,
         midspan_lateral_displacement_m=mid.lateral_displacement_m,
         deck_acceleration_m_s2=mid.acceleration_m_s2,
+        band_hz=basis.band_hz,
         cutoff_hz=basis.cutoff_hz,
         converged=converged,
         iterations=iterations,
