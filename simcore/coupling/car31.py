@@ -6,16 +6,21 @@ r"""Staggered iteration of the car31 train-bridge system (paper 2.4).
    wheels), giving new wheel forces; the bridge is solved again (run 2), and so on.
 4. The iteration stops when, for every wheelset and each of its lateral, vertical and torsional
    bridge loads (paper eq. 7), the largest change over the time it is on the bridge is below
-   ``tolerance`` times the largest magnitude of that load over the same time:
+   ``tolerance`` times the largest *dynamic part* of that load (load minus its static value)
+   over the same time (:func:`simcore.coupling.common.dynamic_force_change`):
 
    .. math::
 
        r = \max_{j, c} \frac{\max_t |F^{(i)}_{jc} - F^{(i-1)}_{jc}|}
-                            {\max(\max_t |F^{(i)}_{jc}|,\ F_{floor,c})} < \mathrm{tol}
+                            {\max(\max_t |F^{(i)}_{jc} - F^{static}_{jc}|,\ F_{floor,c})}
+         < \mathrm{tol}
 
-   with absolute floors :math:`F_{floor}` of :data:`FORCE_FLOOR` times the static axle load
-   (lateral, vertical) and that times the half gauge (torsion), so that a load that is zero
-   by symmetry does not divide by zero.
+   The static loads are :math:`2 P_0` vertical, 0 lateral and :math:`2 e P_0` torsional; the
+   floors :math:`F_{floor}` are :data:`~simcore.coupling.common.DYNAMIC_FORCE_FLOOR` times the
+   static axle load (lateral, vertical) and that times the half gauge (torsion), so that a
+   load whose dynamic part is (nearly) zero, e.g. by symmetry, does not divide by zero.
+   Measured against the total load, which is mostly static weight, a 1 % tolerance left the
+   dynamic forces far less accurate than 1 % (docs/physics.md, "Solvers").
 
 Both subsystems are linear and time invariant between iterations and are integrated whole:
 the cars by :func:`simcore.newmark.newmark_lti` (response to the irregularity once, then
@@ -48,23 +53,31 @@ from simcore.coupling.car31_system import (
     prepare_passage,
     torsion_acceleration,
 )
+from simcore.coupling.common import DYNAMIC_FORCE_FLOOR, dynamic_force_change
 from simcore.errors import ConvergenceError
 from simcore.result import PassageResult
 
-#: Absolute floor of the convergence measure, relative to the static axle load.
-FORCE_FLOOR = 1.0e-4
 
+def force_change(new: WheelForces, old: WheelForces, on: np.ndarray,
+                 geometry: tuple[float, float, float], p0: np.ndarray) -> float:
+    """Largest relative change of the dynamic part of any wheelset's lateral, vertical or
+    torsional bridge load (module doc, step 4).
 
-def force_change(new: WheelForces, old: WheelForces, on: np.ndarray, geometry: tuple[float, ...],
-                 axle_load_n: float) -> float:
-    """Largest relative change of any wheelset's lateral, vertical or torsional load."""
-    a = new.components(*geometry)
-    b = old.components(*geometry)
-    mask = on[None]
-    diff = np.where(mask, np.abs(a - b), 0.0).max(axis=1)
-    size = np.where(mask, np.abs(a), 0.0).max(axis=1)
-    floor = FORCE_FLOOR * axle_load_n * np.array([1.0, 1.0, geometry[1]])[:, None]
-    return float(np.max(diff / np.maximum(size, floor)))
+    Parameters
+    ----------
+    new, old : WheelForces
+        Wheel forces of this and the previous iteration.
+    on : (n_steps, n_wheelsets) bool array
+        Where each wheelset is on the bridge.
+    geometry : (float, float, float)
+        Track eccentricity, half gauge and rail height [m] (:meth:`WheelForces.components`).
+    p0 : (n_wheelsets,) array
+        Static wheel load of every wheelset [N].
+    """
+    static = WheelForces(p0, p0, np.zeros_like(p0), np.zeros_like(p0)).components(*geometry)
+    axle = 2.0 * p0[None, :] * np.array([1.0, 1.0, geometry[1]])[:, None]
+    return dynamic_force_change(new.components(*geometry), old.components(*geometry),
+                                static[:, None, :], on, DYNAMIC_FORCE_FLOOR * axle)
 
 
 def solve_car31_iterative(
@@ -131,7 +144,7 @@ def solve_car31_iterative(
         vehicle = rigid + car_response(train, moved, dt, beta, gamma).shifted(
             layout.window_start, layout.n_local)
         new = global_forces(vehicle, layout, p0)
-        residuals.append(force_change(new, forces, paths.on, geometry, 2 * float(p0.min())))
+        residuals.append(force_change(new, forces, paths.on, geometry, p0))
         converged = residuals[-1] < sc.tolerance
         forces = new if relaxation == 1.0 else _relax(new, forces, relaxation)
     return build_result(

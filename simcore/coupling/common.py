@@ -1,4 +1,5 @@
-"""Pieces every passage solver shares: the time grid and the :class:`PassageResult` builder."""
+"""Pieces every passage solver shares: the time grid, the convergence measure of the staggered
+iteration and the :class:`PassageResult` builder."""
 
 from __future__ import annotations
 
@@ -20,6 +21,53 @@ def passage_time_s(
     """
     duration = (span_m + train_length_m) / speed_m_s + tail_s
     return np.arange(int(np.ceil(duration / dt)) + 1) * dt
+
+
+#: Floor of the dynamic force scale in :func:`dynamic_force_change`, as a fraction of the static
+#: load: a channel whose dynamic part stays below it (137 N on a 137 kN axle) is near-static and
+#: converged once it changes by less than ``tolerance`` times the floor (1.4 N at 1 %).
+DYNAMIC_FORCE_FLOOR = 1.0e-3
+
+
+def dynamic_force_change(
+    new: np.ndarray, old: np.ndarray, static: np.ndarray | float, on: np.ndarray,
+    floor: np.ndarray | float,
+) -> float:
+    r"""Convergence measure of the staggered iteration: the largest relative change of the
+    dynamic part of any force channel.
+
+    .. math::
+
+        r = \max_c \frac{\max_t |F^{(i)}_c - F^{(i-1)}_c|}
+                         {\max(\max_t |F^{(i)}_c - F^{static}_c|,\ F^{floor}_c)}
+
+    with maxima over the times ``on`` (channel on the bridge). Scaling by the dynamic part
+    rather than the total force makes the tolerance a relative accuracy of the dynamic forces;
+    scaled by the total (mostly static weight), a 1 % tolerance stopped the VBI-2D sprung mass
+    after one bridge run. The floor keeps a channel whose dynamic part is nearly
+    zero (smooth track, crawling speed, a load zero by symmetry) from dividing by zero.
+
+    Parameters
+    ----------
+    new, old : (n_channels, n_steps, n_wheels) or (n_steps, n_wheels) arrays
+        Forces of this and the previous iteration [N or N m].
+    static : float or array broadcasting against ``new``
+        Static value of every channel [N or N m].
+    on : (n_steps, n_wheels) bool array
+        Where each wheel is on the bridge.
+    floor : float or array broadcasting against the per-channel maxima ``new.max(axis=-2)``
+        Absolute floor of the dynamic scale [N or N m].
+
+    Returns
+    -------
+    float
+        :math:`r` [-]; 0 when no wheel is on the bridge.
+    """
+    if not on.any():
+        return 0.0
+    change = np.where(on, np.abs(new - old), 0.0).max(axis=-2)
+    dynamic = np.where(on, np.abs(new - static), 0.0).max(axis=-2)
+    return float(np.max(change / np.maximum(dynamic, floor)))
 
 
 def default_tail_s(basis: BridgeBasis) -> float:

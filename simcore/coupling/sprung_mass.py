@@ -1,8 +1,9 @@
 r"""Sprung mass crossing the bridge (``train.model = "sprung_mass"``), two ways.
 
 *Iterative* (paper 2.4): the vehicle runs on the rigid rail, the bridge is solved under the
-resulting contact force, the vehicle again on the moved bridge, until every contact force
-changes by less than ``solver.tolerance`` times its own magnitude.
+resulting contact force, the vehicle again on the moved bridge, until the contact force changes
+by less than ``solver.tolerance`` times its dynamic part :math:`\max_t |P - m g|` while on the
+bridge (:func:`simcore.coupling.common.dynamic_force_change`).
 
 *Coupled*: one Newmark system for the generalised bridge coordinates :math:`q` and the mass
 displacement :math:`z`, with the contact-point shape :math:`\phi = \phi_w + e \phi_\theta`
@@ -38,7 +39,13 @@ from simcore.coupling.bridge_response import (
     select_basis,
     wheel_paths,
 )
-from simcore.coupling.common import bridge_result, default_tail_s, passage_time_s
+from simcore.coupling.common import (
+    DYNAMIC_FORCE_FLOOR,
+    bridge_result,
+    default_tail_s,
+    dynamic_force_change,
+    passage_time_s,
+)
 from simcore.errors import ConvergenceError
 from simcore.newmark import NewmarkResult, NewmarkStepper, newmark_modal
 from simcore.result import PassageResult
@@ -94,8 +101,8 @@ def solve_sprung_mass_iterative(config: PassageConfig, *, bridge: BridgeModel | 
             beta=sol.newmark_beta, gamma=sol.newmark_gamma)
         new_force = vehicle.contact_force_n(car.displacement, car.velocity, rail.vertical_m,
                                             rail.vertical_velocity_m_s)
-        change = np.abs(new_force - force)[paths.on] / np.abs(new_force)[paths.on]
-        residuals.append(float(change.max()) if change.size else 0.0)
+        residuals.append(dynamic_force_change(new_force, force, vehicle.weight_n, paths.on,
+                                              DYNAMIC_FORCE_FLOOR * vehicle.weight_n))
         force = new_force
         logger.debug("sprung mass iteration %d: residual %.3g", len(runs), residuals[-1])
         if residuals[-1] < sol.tolerance:
@@ -106,11 +113,25 @@ def solve_sprung_mass_iterative(config: PassageConfig, *, bridge: BridgeModel | 
             f"{sol.max_iterations} iterations (last residual {residuals[-1]:.3g})",
             iterations=len(runs), residuals=residuals)
     assert response is not None  # max_iterations >= 1
-    return bridge_result(config, basis, response, t, converged=True, iterations=len(runs),
-                         wall_time_s=time.perf_counter() - start, residuals=tuple(residuals),
-                         iteration_histories=tuple(runs),
-                         wheel_forces_n=np.where(paths.on, force, 0.0),
-                         solver_info={"method": "iterative"})
+    result = bridge_result(config, basis, response, t, converged=True, iterations=len(runs),
+                           wall_time_s=time.perf_counter() - start, residuals=tuple(residuals),
+                           iteration_histories=tuple(runs),
+                           wheel_forces_n=np.where(paths.on, force, 0.0),
+                           solver_info={"method": "iterative"})
+    result.vehicle_indices.update(_vehicle_indices(vehicle, force[:, 0], paths.on[:, 0]))
+    return result
+
+
+def _vehicle_indices(vehicle: SprungMass, contact_n: np.ndarray, on: np.ndarray
+                     ) -> dict[str, float]:
+    """Largest vertical acceleration of the mass, :math:`|P - m g| / m` [m/s^2], and smallest
+    contact force [N], while the contact point is on the bridge."""
+    if not on.any():
+        return {}
+    p = contact_n[on]
+    return {"max_vehicle_acceleration_m_s2": float(np.abs(p - vehicle.weight_n).max()
+                                                   / vehicle.mass_kg),
+            "min_wheel_load_n": float(p.min())}
 
 
 def solve_sprung_mass_coupled(config: PassageConfig, *, bridge: BridgeModel | None = None
@@ -150,7 +171,9 @@ def solve_sprung_mass_coupled(config: PassageConfig, *, bridge: BridgeModel | No
     rail = (phi * x[:, :nb]).sum(axis=1)
     rail_velocity = (phi * xd[:, :nb]).sum(axis=1) + v * (dphi * x[:, :nb]).sum(axis=1)
     contact = vehicle.contact_force_n(x[:, nb], xd[:, nb], rail, rail_velocity)
-    return bridge_result(config, basis, bridge_response, t, converged=True, iterations=1,
-                         wall_time_s=time.perf_counter() - start,
-                         wheel_forces_n=np.where(paths.on[:, 0], contact, 0.0)[:, None],
-                         solver_info={"method": "coupled"})
+    result = bridge_result(config, basis, bridge_response, t, converged=True, iterations=1,
+                           wall_time_s=time.perf_counter() - start,
+                           wheel_forces_n=np.where(paths.on[:, 0], contact, 0.0)[:, None],
+                           solver_info={"method": "coupled"})
+    result.vehicle_indices.update(_vehicle_indices(vehicle, contact, paths.on[:, 0]))
+    return result

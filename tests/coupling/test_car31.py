@@ -60,6 +60,23 @@ def test_iterative_and_coupled_solvers_agree():
         assert np.max(np.abs(x - y)) <= 0.02 * np.max(np.abs(y)), f"{key} differ by > 2 %"
 
 
+INDICES = ("max_midspan_displacement_m", "max_deck_acceleration_m_s2",
+           "max_wheel_unloading_rate", "max_derailment_coefficient",
+           "max_carbody_vertical_acceleration_m_s2", "max_carbody_lateral_acceleration_m_s2",
+           "max_midspan_lateral_displacement_m")
+
+
+def test_default_tolerance_gives_every_index_within_1_percent_of_coupled():
+    """The default passage with 2 cars (the 8-car case is checked by hand: docs/physics.md)."""
+    cfg = config(train={"n_cars": 2})
+    it = solve_car31_iterative(cfg).summary()
+    cp = solve_car31_coupled(cfg).summary()
+    assert it["converged"] and it["iterations"] <= 4, f"iterations {it['iterations']}"
+    for key in INDICES:
+        assert it[key] == pytest.approx(cp[key], rel=0.01), (
+            f"{key}: iterative {it[key]:.6g} vs coupled {cp[key]:.6g}")
+
+
 def test_crawling_speed_equilibrium_and_static_influence_line():
     cfg = config(speed_kmh=5.0, train={"n_cars": 1, "approach_length_m": 5.0},
                  irregularity=SMOOTH, solver={"dt_s": 5e-3})

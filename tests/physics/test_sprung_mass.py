@@ -43,6 +43,20 @@ def test_iterative_and_coupled_agree(case):
                                err_msg="iterative vs coupled contact force")
 
 
+def test_iteration_at_the_default_tolerance_matches_the_coupled_solver():
+    """The 1 % tolerance applies to the dynamic part of the contact force, so the iterated
+    vehicle acceleration (|P - m g| / m) and deflection are within 1 % of the coupled answer;
+    against the total force (mostly m g) the iteration stopped after one bridge run."""
+    it = run_passage(_config(VBI_2D, method="iterative")).summary()
+    co = run_passage(_config(VBI_2D, method="coupled")).summary()
+    assert it["iterations"] >= 2, f"one bridge run cannot capture the interaction: {it}"
+    for key in ("max_vehicle_acceleration_m_s2", "max_midspan_displacement_m"):
+        assert it[key] == pytest.approx(co[key], rel=0.01), (
+            f"{key}: iterative {it[key]:.6g} vs coupled {co[key]:.6g}")
+    assert co["max_vehicle_acceleration_m_s2"] == pytest.approx(0.0301, rel=0.01), (
+        "VBI-2D vehicle acceleration (coupled)")
+
+
 def test_iteration_converges_in_a_few_loops():
     result = run_passage(_config({"train": {"model": "sprung_mass"}}, method="iterative"))
     assert result.converged and result.iterations <= 4, f"{result.iterations} iterations"
