@@ -47,7 +47,8 @@ class PassageResult:
     frequencies_hz: dict[str, list[float]] = field(default_factory=dict)
     #: Solver details (basis, number of modes, Newmark path, dt).
     solver_info: dict[str, Any] = field(default_factory=dict)
-    #: Vehicle indices (car31): max_derailment_coefficient, max_wheel_unloading_rate, ...
+    #: Vehicle indices: max_derailment_coefficient, max_wheel_unloading_rate, ... (car31),
+    #: max_vehicle_acceleration_m_s2 (sprung mass), min_wheel_load_n [N] (both).
     vehicle_indices: dict[str, float] = field(default_factory=dict)
     #: irregularity_{vertical,lateral}_{mean,std}_m, irregularity_torsional_{mean,std}_rad.
     irregularity_statistics: dict[str, float] = field(default_factory=dict)
@@ -57,7 +58,13 @@ class PassageResult:
     extra_histories: dict[str, np.ndarray] = field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
-        """Indices of DESIGN.md section 3 as a JSON-serialisable dict."""
+        """Indices of DESIGN.md section 3 as a JSON-serialisable dict.
+
+        ``frequency_band_hz`` is the deck-acceleration band every mode of which counts fully
+        (EN 1990 A2, up to :math:`f_{max}`); ``acceleration_filter_cutoff_hz`` the cut-off of
+        the low-pass filter that defines it (docs/physics.md, "Mode cut-off"). With wheel
+        loads (car31, sprung mass) ``wheel_lift_off`` flags a negative wheel load.
+        """
         out: dict[str, Any] = {
             "train_model": self.config.train.model,
             "speed_kmh": self.config.speed_kmh,
@@ -79,8 +86,21 @@ class PassageResult:
             "solver": self.solver_info,
         }
         out.update({k: float(v) for k, v in self.vehicle_indices.items()})
+        if "min_wheel_load_n" in self.vehicle_indices:
+            out["wheel_lift_off"] = self.wheel_lift_off
         out.update({k: float(v) for k, v in self.irregularity_statistics.items()})
         return out
+
+    @property
+    def wheel_lift_off(self) -> bool:
+        """Whether a wheel load on the bridge drops below zero (``min_wheel_load_n < 0``).
+
+        The vehicle models keep every wheel on the rail (linear contact), so a negative load is
+        where that assumption fails: the wheel would lift off. The maxima are still the linear
+        model's answer, but the contact model is invalid there. ``False`` for train models
+        without wheel loads (moving force).
+        """
+        return bool(self.vehicle_indices.get("min_wheel_load_n", 0.0) < 0.0)
 
     def histories(self) -> dict[str, np.ndarray]:
         """Every history by name (the arrays :meth:`save_histories` writes)."""

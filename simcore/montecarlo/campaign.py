@@ -18,6 +18,7 @@ from tqdm import tqdm
 
 from simcore import __version__
 from simcore.montecarlo.dataset import (
+    Dataset,
     DatasetWriter,
     canonicalise,
     completed_ids,
@@ -48,6 +49,9 @@ class CampaignResult:
         Dataset CSV.
     n_ok, n_failed : int
         Successful and failed samples in the file.
+    n_lift_off : int
+        Successful samples with a negative wheel load (``wheel_lift_off``): counted in
+        ``n_ok`` and kept for training, but the linear wheel-rail contact is invalid there.
     n_evaluated : int
         Samples evaluated by this call (the rest were in the file already).
     complete : bool
@@ -61,6 +65,7 @@ class CampaignResult:
     path: Path
     n_ok: int
     n_failed: int
+    n_lift_off: int
     n_evaluated: int
     complete: bool
     sha256: str | None
@@ -211,11 +216,13 @@ def _finish(
     complete = n_rows == spec.n_samples
     sha256 = canonicalise(path) if complete else None
     n_ok = int(dataset.ok.sum())
+    n_lift_off = _count_lift_off(dataset)
     meta.update(
         complete=complete,
         sha256=sha256,
         n_ok=n_ok,
         n_failed=n_rows - n_ok,
+        n_lift_off=n_lift_off,
         updated_at=datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         last_run={
             "n_evaluated": n_evaluated,
@@ -224,4 +231,13 @@ def _finish(
         },
     )
     write_sidecar(path, meta)
-    return CampaignResult(path, n_ok, n_rows - n_ok, n_evaluated, complete, sha256, elapsed)
+    return CampaignResult(path, n_ok, n_rows - n_ok, n_lift_off, n_evaluated, complete, sha256,
+                          elapsed)
+
+
+def _count_lift_off(dataset: Dataset) -> int:
+    """Successful samples flagged ``wheel_lift_off`` (0 without that column, e.g. moving force)."""
+    flags = dataset.data.get("wheel_lift_off")
+    if flags is None or flags.dtype.kind != "f":
+        return 0
+    return int(np.count_nonzero(dataset.ok & (flags == 1.0)))

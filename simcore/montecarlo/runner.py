@@ -37,8 +37,10 @@ def evaluate_sample(base: Mapping[str, Any], sample: Sample) -> tuple[dict[str, 
     """Run one passage; return its dataset row and wall time [s] (None if it failed).
 
     The row holds the sample's inputs and the scalar entries of the passage summary (lists and
-    dicts such as residual histories are left out). Never raises for a failed passage: the row
-    then has ``status = "failed"`` and the error.
+    dicts such as residual histories are left out). A passage whose wheel lifts off stays
+    ``status = "ok"`` with ``wheel_lift_off = True`` (its maxima are the linear model's answer;
+    :func:`simcore.montecarlo.campaign.run_campaign` counts such rows). Never raises for a
+    failed passage: the row then has ``status = "failed"`` and the error.
     """
     from simcore.config import PassageConfig
     from simcore.passage import run_passage

@@ -28,8 +28,11 @@ RESPONSE_COLUMNS: tuple[str, ...] = (
     "max_carbody_vertical_acceleration_m_s2",
     "max_carbody_lateral_acceleration_m_s2",
 )
-#: Solver diagnostics kept per sample.
-DIAGNOSTIC_COLUMNS: tuple[str, ...] = ("converged", "iterations")
+#: Solver diagnostics kept per sample. ``wheel_lift_off`` (0/1, empty for moving-force trains)
+#: flags a negative wheel load (``min_wheel_load_n`` < 0): the linear wheel-rail contact is
+#: invalid there, but the sample stays ``ok`` (usable for training) and campaigns count it.
+DIAGNOSTIC_COLUMNS: tuple[str, ...] = ("converged", "iterations", "wheel_lift_off",
+                                       "min_wheel_load_n")
 #: Every dataset starts with these columns; further summary keys follow, then ``error``.
 BASE_COLUMNS: tuple[str, ...] = (
     "sample_id",
@@ -83,4 +86,6 @@ UNITS: dict[str, str] = {
     "max_carbody_vertical_acceleration_m_s2": "m/s^2",
     "max_carbody_lateral_acceleration_m_s2": "m/s^2",
     "iterations": "1",
+    "wheel_lift_off": "1",
+    "min_wheel_load_n": "N",
 }

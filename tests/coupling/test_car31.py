@@ -150,4 +150,20 @@ def test_wheel_lift_off_is_logged(caplog):
     with caplog.at_level("WARNING", logger="simcore.coupling.car31_output"):
         s = solve_car31_iterative(cfg).summary()
     assert s["min_wheel_load_n"] < 0, "this case lifts a wheel (dP/P > 1)"
+    assert s["wheel_lift_off"] is True, "the summary must flag the lift-off"
     assert "lift off" in caplog.text, "loss of contact must be logged, not hidden"
+
+
+def test_no_lift_off_is_flagged_false(paper_case):
+    s = paper_case.summary()
+    assert s["min_wheel_load_n"] > 0 and s["wheel_lift_off"] is False, (
+        f"the default passage keeps contact: min wheel load {s['min_wheel_load_n']:.4g} N")
+
+
+def test_results_state_the_acceleration_band_and_filter_cut_off(paper_case):
+    s = paper_case.summary()
+    band, cutoff = s["frequency_band_hz"][1], s["acceleration_filter_cutoff_hz"]
+    assert band == pytest.approx(66.4, abs=0.05), f"band counted fully 0-f3, got {band}"
+    assert cutoff == pytest.approx(1.6 * band, rel=1e-12), f"filter cut-off {cutoff}"
+    assert s["solver"]["carbody_acceleration_band_hz"] == [0.0, band], "car-body band"
+    assert s["solver"]["carbody_acceleration_filter_cutoff_hz"] == cutoff, "car-body cut-off"

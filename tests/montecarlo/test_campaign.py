@@ -156,3 +156,34 @@ def test_cli_generate_bad_envelope_is_one_line_exit_2(tmp_path) -> None:
     )
     assert proc.returncode == 2, "a user error exits with status 2"
     assert proc.stderr.count("\n") == 1 and "NAME=MIN:MAX" in proc.stderr, proc.stderr
+
+
+def test_lift_off_is_flagged_counted_and_kept_for_training(tmp_path) -> None:
+    # German high irregularities: at 420 km/h the unsprung-mass inertia lifts a wheel whatever
+    # the irregularity seed (raw dP/P near 2); at 100 km/h it is 16 times smaller.
+    base = {"train": {"n_cars": 1, "approach_length_m": 60.0},
+            "irregularity": {"spectrum": "german_high"}, "solver": {"dt_s": 1e-3}}
+    bridge = {"elastic_modulus_pa": 3.45e10, "damping_ratio": 0.02, "carbody_mass_kg": 40000.0}
+    spec = PlanSpec("points", 2, seed=0,
+                    points=({**bridge, "speed_kmh": 420.0}, {**bridge, "speed_kmh": 100.0}))
+    result = run_campaign(spec, base, tmp_path / "l.csv", workers=1, progress_bar=False)
+    data = read_dataset(tmp_path / "l.csv")
+    fast = data.data["speed_kmh"] == 420.0
+    assert data.ok.all(), f"lift-off samples stay ok (trainable): {data.data['status']}"
+    assert data.data["wheel_lift_off"][fast].tolist() == [1.0], "420 km/h lifts a wheel"
+    assert data.data["wheel_lift_off"][~fast].tolist() == [0.0], "100 km/h keeps contact"
+    assert data.data["min_wheel_load_n"][fast][0] < 0 < data.data["min_wheel_load_n"][~fast][0], (
+        f"min wheel loads {data.data['min_wheel_load_n']}")
+    assert result.n_lift_off == 1 and result.to_dict()["n_lift_off"] == 1, "campaign count"
+    meta = json.loads((tmp_path / "l.json").read_text())
+    assert meta["n_lift_off"] == 1 and meta["n_ok"] == 2, f"sidecar counts: {meta}"
+    assert meta["units"]["min_wheel_load_n"] == "N", "unit of the new column"
+    assert data.matrix(["max_wheel_unloading_rate"]).shape == (2, 1), "both rows trainable"
+
+
+def test_moving_force_campaign_counts_no_lift_off(tmp_path, cheap_base) -> None:
+    result = run_campaign(PlanSpec("table3", 2, seed=1), cheap_base, tmp_path / "m.csv",
+                          workers=1, progress_bar=False)
+    data = read_dataset(tmp_path / "m.csv")
+    assert result.n_lift_off == 0, "constant axle loads cannot lift off"
+    assert np.all(np.isnan(data.data["wheel_lift_off"])), "no wheel loads: flag left empty"
