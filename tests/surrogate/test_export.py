@@ -10,6 +10,7 @@ import pytest
 
 from simcore.montecarlo.schema import DEFAULT_FEATURES
 from simcore.surrogate.artifact import ArtifactExistsError, write_artifact
+from simcore.surrogate.card import ModelCard
 from simcore.surrogate.network import TanhNetwork
 from simcore.surrogate.onnx_export import build_onnx_model
 from simcore.surrogate.scaling import MinMaxScaling
@@ -29,17 +30,14 @@ CARD_KEYS = {
     "trainer",
     "bridge",
     "irregularity",
+    "physics",
+    "gate",
 }
 
 
 @pytest.fixture(scope="module")
-def trained(small_dataset, scatter_dataset):
-    return train_surrogate(
-        small_dataset,
-        hyperparameters={"max_epochs": 200},
-        seed=0,
-        scatter_path=scatter_dataset,
-    )
+def trained(small_dataset):
+    return train_surrogate(small_dataset, hyperparameters={"max_epochs": 200}, seed=0)
 
 
 def test_only_outputs_present_are_trained(trained) -> None:
@@ -64,8 +62,11 @@ def test_onnx_matches_estimator(trained, tmp_path) -> None:
     assert one.shape == (1, 2), "dynamic batch: a single row works too"
     model = onnx.load(model_dir / "model.onnx")
     assert model.opset_import[0].version >= 17, "opset >= 17"
-    assert {node.op_type for node in model.graph.node} >= {"MatMul", "Tanh", "Sub", "Div"}, (
-        "scaling and network are inside the graph"
+    assert [o.name for o in model.graph.output] == [
+        "responses", "log_location", "log_scale_passage", "log_scale"
+    ], "expected value and the lognormal's parameters"
+    assert {node.op_type for node in model.graph.node} >= {"Log", "Gemm", "Tanh", "Exp"}, (
+        "physics inputs, power law and networks are inside the graph"
     )
 
 
@@ -74,11 +75,14 @@ def test_card_follows_the_contract(trained, tmp_path, small_dataset) -> None:
     assert sorted(p.name for p in model_dir.iterdir()) == ["card.json", "model.onnx"], (
         "a version directory holds exactly model.onnx and card.json"
     )
-    card = json.loads((model_dir / "card.json").read_text())
-    assert CARD_KEYS <= set(card), f"card misses {CARD_KEYS - set(card)}"
+    text = (model_dir / "card.json").read_text()
+    card = json.loads(text)
+    assert set(card) == CARD_KEYS, f"card keys {set(card) ^ CARD_KEYS}"
+    assert ModelCard.model_validate_json(text).to_json() == text, "the card round-trips exactly"
     sha = hashlib.sha256((model_dir / "model.onnx").read_bytes()).hexdigest()
     assert card["onnx"]["sha256"] == sha, "card sha256 is that of model.onnx"
-    assert (card["onnx"]["input_name"], card["onnx"]["output_name"]) == ("features", "responses")
+    assert card["onnx"]["input_name"] == "features"
+    assert card["onnx"]["outputs"]["expected"] == "responses"
     assert [f["name"] for f in card["features"]] == list(DEFAULT_FEATURES), "feature order"
     speed = card["features"][3]
     assert speed["unit"] == "km/h", "unit"
@@ -87,15 +91,19 @@ def test_card_follows_the_contract(trained, tmp_path, small_dataset) -> None:
     )
     for output in card["outputs"]:
         metrics = output["metrics"]
-        assert metrics["n_test"] == 12, "20 % of the 60 samples are held out"
-        assert metrics["r"] > 0.9, f"{output['name']} is learnt from 48 samples: {metrics}"
-        assert output["irreducible_scatter"]["n_seeds"] == 5, "scatter over 5 seeds"
+        assert metrics["n"] == 12, "20 % of the 60 samples are held out"
+        assert metrics["skill"] > 0.8, f"{output['name']} is learnt from 48 samples: {metrics}"
+        assert output["surrogate_log_std"] >= 0, "the surrogate's own error is recorded"
+    assert [o["reference"] for o in card["outputs"]] == [
+        "static_deflection", "static_acceleration"
+    ], "each output's closed-form normalisation is recorded"
+    assert card["gate"] is None, "no gate was run for this export"
     displacement = card["outputs"][0]["metrics"]
     assert displacement["mean_abs_rel_error"] < 0.05, f"displacement: {displacement}"
     expected_sha = hashlib.sha256(small_dataset.read_bytes()).hexdigest()
     assert card["dataset"]["sha256"] == expected_sha, "dataset sha256 recorded"
     assert card["dataset"]["plan"] == "envelope" and card["dataset"]["n_samples"] == 60
-    assert card["trainer"]["name"] == "bayesian_regularization"
+    assert card["trainer"]["name"] == "predictive_lognormal"
     assert card["trainer"]["hyperparameters"]["hidden"] == 10, "hyper-parameters recorded"
     assert card["bridge"]["span_m"] == 23.1, "bridge config recorded"
 

@@ -8,42 +8,51 @@ from pathlib import Path
 import pytest
 
 from simcore import pipeline
+from simcore.surrogate.gate import DEFAULT_THRESHOLDS, GateRejected
 from tests.surrogate.conftest import CHEAP_BASE
 
 REPO = Path(__file__).resolve().parents[2]
 
 
-def test_retrain_exports_a_new_version(tmp_path, monkeypatch) -> None:
-    monkeypatch.setattr(pipeline, "BASE_CONFIG", CHEAP_BASE)
-    monkeypatch.setattr(pipeline, "N_SCATTER_SEEDS", 3)
+def test_retrain_exports_a_gated_version(tmp_path) -> None:
     seen: list[float] = []
     target = pipeline.retrain(
-        "b1",
-        {"span_m": 20.0},
-        "table3",
-        30,
-        4,
-        tmp_path,
-        "2",
-        progress=lambda f, m: seen.append(f),
-        workers=1,
+        "b1", {"span_m": 20.0}, "table3", 100, 4, tmp_path, "2",
+        progress=lambda f, m: seen.append(f), workers=1, base_config=CHEAP_BASE,
     )
     assert target == tmp_path / "b1" / "2" and (target / "model.onnx").is_file(), "exported"
     card = json.loads((target / "card.json").read_text())
     assert card["bridge"]["span_m"] == 20.0, "the requested bridge was simulated"
     assert card["dataset"]["plan"] == "table3" and card["version"] == "2"
+    assert card["gate"]["passed"] and card["gate"]["reasons"] == [], card["gate"]
+    assert card["gate"]["validation"]["n_samples"] == pipeline.validation_size(100) == 40
+    assert card["gate"]["validation"]["seed"] != card["dataset"]["seed"], "independent seeds"
     assert seen == sorted(seen) and seen[-1] == 1.0, "progress rises to 1"
     with pytest.raises(FileExistsError):
-        pipeline.retrain("b1", {}, "table3", 30, 4, tmp_path, "2", workers=1)
+        pipeline.retrain("b1", {}, "table3", 100, 4, tmp_path, "2", workers=1)
     with pytest.raises(ValueError, match="plan"):
-        pipeline.retrain("b1", {}, "grid", 30, 4, tmp_path, "3", workers=1)
+        pipeline.retrain("b1", {}, "grid", 100, 4, tmp_path, "3", workers=1)
+    with pytest.raises(ValueError, match=f">= {pipeline.MIN_RETRAIN_SAMPLES}"):
+        pipeline.retrain("b1", {}, "table3", 12, 4, tmp_path, "3", workers=1)
+
+
+def test_retrain_worse_than_the_active_model_is_rejected(tmp_path) -> None:
+    """Same data, but a candidate whose validation error must beat an impossible bar."""
+    strict = DEFAULT_THRESHOLDS.model_copy(update={"max_displacement_mean_abs_rel_error": 1e-9})
+    with pytest.raises(GateRejected) as caught:
+        pipeline.retrain("b1", {"span_m": 20.0}, "table3", 100, 4, tmp_path, "5", workers=1,
+                         base_config=CHEAP_BASE, thresholds=strict)
+    result = caught.value.result
+    assert not result.passed and "displacement error" in result.reasons[0], result.reasons
+    assert "max_midspan_displacement_m" in result.metrics, "the rejected model's metrics"
+    assert not (tmp_path / "b1" / "5").exists(), "a rejected model is never written"
 
 
 def test_cli_train_then_export(tmp_path, small_dataset) -> None:
     bundle = tmp_path / "bundle.pkl"
     run = [sys.executable, "-m", "simcore"]
     trained = subprocess.run(
-        [*run, "train", str(small_dataset), "--out", str(bundle), "--features", "3"],
+        [*run, "train", str(small_dataset), "--out", str(bundle), "--hidden", "4"],
         cwd=REPO,
         capture_output=True,
         text=True,
@@ -51,7 +60,7 @@ def test_cli_train_then_export(tmp_path, small_dataset) -> None:
     )
     assert trained.returncode == 0, trained.stderr
     metrics = json.loads(trained.stdout)["metrics"]
-    assert metrics["max_midspan_displacement_m"]["r"] > 0.7, f"3 inputs (no mass): {metrics}"
+    assert metrics["max_midspan_displacement_m"]["skill"] > 0.7, f"learnt: {metrics}"
     export = [*run, "export", str(bundle), "--bridge-id", "b", "--version", "1",
               "--models-dir", str(tmp_path / "models")]
     exported = subprocess.run(export, cwd=REPO, capture_output=True, text=True, timeout=120)
