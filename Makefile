@@ -34,18 +34,26 @@ clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
 
 # Regenerate every committed dataset of the paper's bridge, the shipped model models/paper-23m/1
-# and the study figures (after a physics change; ~20 min on 2 cores). See docs/surrogate.md.
+# and the study figures (after a physics change; ~30 min on 2 cores). See docs/surrogate.md.
 PAPER := models/paper-23m/datasets
-PAPER_MODEL_DESCRIPTION := Default surrogate of the paper's 23.1 m bridge: one Bayesian-regularised 4-10-1 tanh network per output, trained on 1600 of 2000 envelope-plan car31 passages (German low interference, 1-80 m), metrics on the other 400; feature ranges are the sampling envelope.
+GEN := $(BIN)/python -m simcore generate --workers 2
+PAPER_MODEL_DESCRIPTION := Default predictive surrogate of the paper's 23.1 m bridge: per output a lognormal single-passage distribution (physics-normalised power law plus Bayesian-regularised 3/4-10-1 mean and 4-neuron log-variance tanh networks), trained on 1600 of 2000 envelope-plan car31 passages (German low interference, 1-80 m), surrogate error and metrics from the other 400, gated on 300 fresh envelope passages; feature ranges are the sampling envelope.
 paper-model: install
-	rm -f $(PAPER)/*.csv $(PAPER)/*.json
-	$(BIN)/python -m simcore generate --plan table3 --n-samples 2000 --seed 0 --workers 2 --out $(PAPER)/table3-n2000-seed0.csv
-	$(BIN)/python -m simcore generate --plan envelope --n-samples 2000 --seed 1 --workers 2 --out $(PAPER)/envelope-n2000-seed1.csv
-	$(BIN)/python -m simcore generate --plan table3 --n-samples 100 --seed 101 --workers 2 --out $(PAPER)/table3-n100-seed101.csv
-	$(BIN)/python -m simcore generate --plan envelope --n-samples 100 --seed 102 --workers 2 --out $(PAPER)/envelope-n100-seed102.csv
-	$(BIN)/python -m simcore generate --plan scatter --n-samples 20 --seed 0 --workers 2 --out $(PAPER)/scatter-n20-seed0.csv
-	$(BIN)/python -m simcore train $(PAPER)/envelope-n2000-seed1.csv --scatter $(PAPER)/scatter-n20-seed0.csv --seed 0 --out .venv/paper-23m-v1.pkl
+	rm -f $(PAPER)/*-seed*.csv $(PAPER)/*-seed*.json $(PAPER)/worst-points.json
+	$(GEN) --plan table3 --n-samples 2000 --seed 0 --out $(PAPER)/table3-n2000-seed0.csv
+	$(GEN) --plan envelope --n-samples 2000 --seed 1 --out $(PAPER)/envelope-n2000-seed1.csv
+	$(GEN) --plan table3 --n-samples 100 --seed 101 --out $(PAPER)/table3-n100-seed101.csv
+	$(GEN) --plan envelope --n-samples 300 --seed 102 --out $(PAPER)/envelope-n300-seed102.csv
+	$(GEN) --plan scatter --n-samples 20 --seed 0 --out $(PAPER)/scatter-n20-seed0.csv
+	$(GEN) --plan points --points $(PAPER)/extended-points.json --n-samples 200 --seed 7 \
+		--out $(PAPER)/extended-n200-seed7.csv
+	$(BIN)/python -m simcore train $(PAPER)/envelope-n2000-seed1.csv --seed 0 --out .venv/paper-23m-v1.pkl
+	$(BIN)/python -m simcore worst-points .venv/paper-23m-v1.pkl --dataset $(PAPER)/envelope-n300-seed102.csv \
+		--n 5 --out $(PAPER)/worst-points.json
+	$(GEN) --plan points --points $(PAPER)/worst-points.json --n-samples 100 --seed 8 \
+		--out $(PAPER)/worst-n100-seed8.csv
 	rm -rf models/paper-23m/1
 	$(BIN)/python -m simcore export .venv/paper-23m-v1.pkl --bridge-id paper-23m --version 1 --models-dir models \
-		--description "$(PAPER_MODEL_DESCRIPTION)"
-	$(BIN)/python -m simcore study --dataset $(PAPER)/table3-n2000-seed0.csv --fresh $(PAPER)/table3-n100-seed101.csv --scatter $(PAPER)/scatter-n20-seed0.csv --out-dir docs/figures/surrogate --workers 2
+		--gate-dataset $(PAPER)/envelope-n300-seed102.csv --description "$(PAPER_MODEL_DESCRIPTION)"
+	$(BIN)/python -m simcore study --dataset $(PAPER)/table3-n2000-seed0.csv --fresh $(PAPER)/table3-n100-seed101.csv \
+		--scatter $(PAPER)/scatter-n20-seed0.csv --out-dir docs/figures/surrogate --workers 2

@@ -1,4 +1,4 @@
-"""Pipeline subcommands of ``python -m simcore``: generate, train, study, export, card-schema.
+"""Pipeline subcommands of ``python -m simcore``: generate, train, export, study and helpers.
 
 :func:`add_pipeline_commands` registers them on the main parser's subparsers; each sets
 ``func`` (:func:`dispatch`, returning the exit status, as the main CLI expects) and
@@ -15,6 +15,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from simcore.montecarlo.plans import DEFAULT_ENVELOPE, PLANS, PlanSpec
 from simcore.montecarlo.schema import DEFAULT_OUTPUTS, PARAMETER_COLUMNS
@@ -158,6 +160,27 @@ def cmd_export(args: argparse.Namespace) -> dict[str, Any]:
             "gate": None if gate is None else gate.model_dump(mode="json")}
 
 
+def cmd_worst_points(args: argparse.Namespace) -> dict[str, Any]:
+    """The fresh passages where a bundle's expected displacement is furthest from the truth.
+
+    Writes their parameters as a points-plan file: simulating each over many seeds shows
+    whether the surrogate or the one irregularity sample was off.
+    """
+    from simcore.montecarlo.dataset import read_dataset
+
+    with open(args.bundle, "rb") as handle:
+        trained = pickle.load(handle)
+    dataset = read_dataset(Path(args.dataset))
+    x = dataset.matrix(list(PARAMETER_COLUMNS))
+    output = trained.outputs.index(args.output)
+    truth = dataset.matrix([args.output])[:, 0]
+    error = np.abs(trained.predict(x)[:, output] / truth - 1.0)
+    worst = np.argsort(error)[::-1][: args.n]
+    points = [dict(zip(PARAMETER_COLUMNS, map(float, x[i]), strict=True)) for i in worst]
+    Path(args.out).write_text(json.dumps(points, indent=2) + "\n", encoding="utf-8")
+    return {"points": points, "abs_rel_error": [float(error[i]) for i in worst]}
+
+
 def cmd_card_schema(args: argparse.Namespace) -> dict[str, Any]:
     """JSON Schema of the model card (app validates cards with it)."""
     from simcore.surrogate.card import card_json_schema
@@ -239,6 +262,14 @@ def add_pipeline_commands(subparsers: argparse._SubParsersAction) -> None:
                         help="fresh validation dataset: the model is written only if it passes")
     export.add_argument("--active", help="active model directory the candidate must match")
     export.set_defaults(func=dispatch, pipeline_handler=cmd_export)
+
+    worst = subparsers.add_parser("worst-points", help="fresh passages a bundle predicts worst")
+    worst.add_argument("bundle")
+    worst.add_argument("--dataset", required=True, help="fresh dataset")
+    worst.add_argument("--output", default="max_midspan_displacement_m")
+    worst.add_argument("--n", type=int, default=5)
+    worst.add_argument("--out", required=True, help="points-plan JSON file")
+    worst.set_defaults(func=dispatch, pipeline_handler=cmd_worst_points)
 
     schema = subparsers.add_parser("card-schema", help="JSON Schema of card.json")
     schema.add_argument("--out", help="also write it to this file")
