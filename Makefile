@@ -40,7 +40,6 @@ GEN := $(BIN)/python -m simcore generate --workers 2
 PAPER_MODEL_DESCRIPTION := Default predictive surrogate of the paper's 23.1 m bridge: per output a lognormal single-passage distribution (physics-normalised power law plus Bayesian-regularised 3/4-10-1 mean and 4-neuron log-variance tanh networks), trained on 1600 of 2000 envelope-plan car31 passages (German low interference, 1-80 m), surrogate error and metrics from the other 400, gated on 300 fresh envelope passages; feature ranges are the sampling envelope.
 paper-model: install
 	rm -f $(PAPER)/*-seed*.csv $(PAPER)/*-seed*.json $(PAPER)/worst-points.json
-	$(GEN) --plan table3 --n-samples 2000 --seed 0 --out $(PAPER)/table3-n2000-seed0.csv
 	$(GEN) --plan envelope --n-samples 2000 --seed 1 --out $(PAPER)/envelope-n2000-seed1.csv
 	$(GEN) --plan table3 --n-samples 100 --seed 101 --out $(PAPER)/table3-n100-seed101.csv
 	$(GEN) --plan envelope --n-samples 300 --seed 102 --out $(PAPER)/envelope-n300-seed102.csv
@@ -55,5 +54,6 @@ paper-model: install
 	rm -rf models/paper-23m/1
 	$(BIN)/python -m simcore export .venv/paper-23m-v1.pkl --bridge-id paper-23m --version 1 --models-dir models \
 		--gate-dataset $(PAPER)/envelope-n300-seed102.csv --description "$(PAPER_MODEL_DESCRIPTION)"
+	$(GEN) --plan table3 --n-samples 2000 --seed 0 --out $(PAPER)/table3-n2000-seed0.csv
 	$(BIN)/python -m simcore study --dataset $(PAPER)/table3-n2000-seed0.csv --fresh $(PAPER)/table3-n100-seed101.csv \
 		--scatter $(PAPER)/scatter-n20-seed0.csv --out-dir docs/figures/surrogate --workers 2

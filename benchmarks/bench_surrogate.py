@@ -1,14 +1,15 @@
-"""Surrogate figures (issue 4): BR training time, ONNX throughput, accuracy on fresh samples.
+"""Surrogate figures (issues 4, 8): training time, ONNX throughput, fresh-sample accuracy and
+calibration of the predictive surrogate.
 
 Usage::
 
     .venv/bin/python benchmarks/bench_surrogate.py [--model models/paper-23m/1]
-        [--dataset D.csv] [--scatter S.csv] [--fresh F1.csv --fresh F2.csv]
+        [--dataset D.csv] [--fresh F1.csv --fresh F2.csv]
 
-Defaults: the shipped model, its training and scatter datasets (from its card) and the
-committed fresh sets ``table3-n100-seed101`` and ``envelope-n100-seed102``. The accuracy part
-retrains the default surrogate (seed 0) and evaluates it on every fresh set. Prints one JSON
-object.
+Defaults: the shipped model, its training dataset (from its card) and the committed fresh sets
+``table3-n100-seed101`` and ``envelope-n300-seed102``. The accuracy part retrains the default
+predictive surrogate (seed 0) and evaluates it on every fresh set (error of the expected value,
+skill, coverage of the 90 % interval of one passage). Prints one JSON object.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from simcore.surrogate.training import evaluate_on, train_surrogate
 SHIPPED = Path("models/paper-23m/1")
 FRESH = [
     Path("models/paper-23m/datasets/table3-n100-seed101.csv"),
-    Path("models/paper-23m/datasets/envelope-n100-seed102.csv"),
+    Path("models/paper-23m/datasets/envelope-n300-seed102.csv"),
 ]
 
 
@@ -88,14 +89,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", type=Path, default=SHIPPED, help="exported model directory")
     parser.add_argument("--dataset", type=Path, help="training dataset (default: the card's)")
-    parser.add_argument("--scatter", type=Path, help="scatter-plan dataset (card's)")
     parser.add_argument("--fresh", type=Path, action="append", help="fresh datasets")
     args = parser.parse_args()
     if args.model.is_dir():
         card = json.loads((args.model / "card.json").read_text())
         args.dataset = args.dataset or Path(card["dataset"]["file"])
-        scatter = card["dataset"].get("scatter_file")
-        args.scatter = args.scatter or (Path(scatter) if scatter else None)
     else:
         args.model = None
     args.fresh = args.fresh or [p for p in FRESH if p.is_file()]
@@ -106,11 +104,13 @@ def main() -> None:
     }
     if args.dataset is not None and args.fresh:
         start = time.perf_counter()
-        trained = train_surrogate(args.dataset, seed=0, scatter_path=args.scatter)
+        trained = train_surrogate(args.dataset, seed=0)
         result["default_surrogate"] = {
             "train_s": time.perf_counter() - start,
             "held_out": trained.metrics,
-            "scatter": trained.scatter,
+            "surrogate_log_std": dict(
+                zip(trained.outputs, trained.estimator.surrogate_log_std_.tolist(), strict=True)
+            ),
             "fresh": {str(path): evaluate_on(trained, path) for path in args.fresh},
         }
     print(json.dumps(result, indent=2))

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from simcore.montecarlo.campaign import run_campaign
-from simcore.montecarlo.plans import PlanSpec
+from simcore.montecarlo.plans import DEFAULT_ENVELOPE, DEFAULT_POINT, PlanSpec
 from simcore.surrogate.artifact import ArtifactExistsError, write_artifact
 from simcore.surrogate.card import GateThresholds
 from simcore.surrogate.gate import DEFAULT_THRESHOLDS, GateRejected, check
@@ -35,6 +35,25 @@ BASE_CONFIG: dict[str, Any] = {
 #: Shares of the progress bar: training campaign, validation campaign; training and the gate
 #: take the rest.
 _CAMPAIGN_SHARE, _VALIDATION_SHARE = 0.75, 0.20
+
+
+def centred_plan(plan: str, n_samples: int, seed: int, bridge: Mapping[str, Any]) -> PlanSpec:
+    """The ``plan`` centred on the bridge's inspection state (its E and damping).
+
+    Table 3 takes the bridge's E and damping as the means of its normal variables; the envelope
+    scales the default envelope's E and damping bounds by the ratio of the bridge's values to
+    the paper's (so 27-42 GPa becomes 21.9-34.1 GPa for an inspected 28 GPa). Values absent
+    from ``bridge`` keep the paper's.
+    """
+    state = {name: float(bridge[name]) for name in ("elastic_modulus_pa", "damping_ratio")
+             if name in bridge}
+    if plan == "table3":
+        return PlanSpec("table3", n_samples, seed, table3_means=state)
+    envelope = dict(DEFAULT_ENVELOPE)
+    for name, value in state.items():
+        ratio = value / DEFAULT_POINT[name]
+        envelope[name] = (envelope[name][0] * ratio, envelope[name][1] * ratio)
+    return PlanSpec(plan, n_samples, seed, envelope=envelope)  # type: ignore[arg-type]
 
 
 def validation_size(n_samples: int, thresholds: GateThresholds = DEFAULT_THRESHOLDS) -> int:
@@ -73,7 +92,8 @@ def retrain(
     bridge_id : str
         Directory name of the bridge under ``models_dir``.
     bridge : dict
-        Partial ``bridge`` section of the passage config (JSON form).
+        ``bridge`` section of the passage config (JSON form): the bridge's full definition;
+        its E and damping (the inspection state) centre the plan (:func:`centred_plan`).
     plan : {"table3", "envelope"}
         Sampling plan of the training campaign.
     n_samples : int
@@ -127,7 +147,7 @@ def retrain(
     validation = work / f"{plan}-n{n_validation}-seed{validation_seed}.csv"
     report(0.0, f"campaign of {n_samples} passages ({plan})")
     run_campaign(
-        PlanSpec(plan, n_samples, seed),  # type: ignore[arg-type]
+        centred_plan(plan, n_samples, seed, bridge),
         base,
         dataset,
         workers=workers,
@@ -135,7 +155,7 @@ def retrain(
         progress=lambda f, m: report(_CAMPAIGN_SHARE * f, f"campaign: {m}"),
     )
     run_campaign(
-        PlanSpec(plan, n_validation, validation_seed),  # type: ignore[arg-type]
+        centred_plan(plan, n_validation, validation_seed, bridge),
         base,
         validation,
         workers=workers,
@@ -161,5 +181,5 @@ def retrain(
     return target
 
 
-__all__ = ["ArtifactExistsError", "GateRejected", "MIN_RETRAIN_SAMPLES", "retrain",
-           "validation_size"]
+__all__ = ["ArtifactExistsError", "GateRejected", "MIN_RETRAIN_SAMPLES", "centred_plan",
+           "retrain", "validation_size"]

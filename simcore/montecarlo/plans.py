@@ -80,6 +80,9 @@ class PlanSpec:
         Fixed parameters of the scatter plan.
     points : tuple of dict of str to float
         Parameter sets of the points plan; sample ``i`` uses ``points[i // n_seeds]``.
+    table3_means : dict of str to float
+        Means replacing those of :data:`TABLE3` for the normal variables (e.g. a bridge's
+        inspected E and damping); the standard deviations stay.
     """
 
     plan: Plan
@@ -91,6 +94,7 @@ class PlanSpec:
     )
     point: Mapping[str, float] = field(default_factory=lambda: dict(DEFAULT_POINT))
     points: tuple[Mapping[str, float], ...] = ()
+    table3_means: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.plan not in PLANS:
@@ -103,6 +107,9 @@ class PlanSpec:
             low, high = self.envelope[name]
             if not low < high:
                 raise ValueError(f"envelope {name}: min {low} must be below max {high}")
+        for name, mean in self.table3_means.items():
+            if name not in TABLE3 or TABLE3[name][0] == "uniform" or not mean > 0:
+                raise ValueError(f"table3_means: {name}={mean} is not a positive normal mean")
         if self.plan == "points":
             if not self.points or self.n_samples % len(self.points):
                 raise ValueError("the points plan needs points and n_samples a multiple of them")
@@ -124,9 +131,21 @@ class PlanSpec:
         data["envelope"] = {k: list(v) for k, v in self.envelope.items()}
         data["point"] = dict(self.point)
         data["points"] = [dict(p) for p in self.points]
+        if self.table3_means:  # only when set: older campaigns keep their hash
+            data["table3_means"] = dict(self.table3_means)
+        else:
+            del data["table3_means"]
         if self.plan == "table3":
-            data["distributions"] = {k: list(v) for k, v in TABLE3.items()}
+            data["distributions"] = {k: list(v) for k, v in self.distributions().items()}
         return data
+
+
+    def distributions(self) -> dict[str, tuple[str, float, float]]:
+        """Table 3 with :attr:`table3_means` applied."""
+        return {
+            name: (kind, float(self.table3_means.get(name, a)), b)
+            for name, (kind, a, b) in TABLE3.items()
+        }
 
 
 def _sample_sequence(seed: int, sample_id: int) -> tuple[np.random.Generator, int]:
@@ -135,9 +154,10 @@ def _sample_sequence(seed: int, sample_id: int) -> tuple[np.random.Generator, in
     return np.random.default_rng(parameters), int(irregularity.generate_state(1, np.uint32)[0])
 
 
-def _table3_draw(rng: np.random.Generator) -> dict[str, float]:
+def _table3_draw(rng: np.random.Generator,
+                 distributions: Mapping[str, tuple[str, float, float]]) -> dict[str, float]:
     values = {}
-    for name, (kind, a, b) in TABLE3.items():
+    for name, (kind, a, b) in distributions.items():
         if kind == "uniform":
             values[name] = float(rng.uniform(a, b))
         else:
@@ -166,7 +186,7 @@ def make_samples(spec: PlanSpec) -> list[Sample]:
     for i in range(spec.n_samples):
         rng, irregularity_seed = _sample_sequence(spec.seed, i)
         if spec.plan == "table3":
-            values = _table3_draw(rng)
+            values = _table3_draw(rng, spec.distributions())
         elif design_points is not None:
             values = dict(zip(PARAMETER_COLUMNS, map(float, design_points[i]), strict=True))
         elif spec.plan == "points":

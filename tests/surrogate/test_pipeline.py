@@ -68,3 +68,15 @@ def test_cli_train_then_export(tmp_path, small_dataset) -> None:
     again = subprocess.run(export, cwd=REPO, capture_output=True, text=True, timeout=120)
     assert again.returncode == 2, "an existing version is a user error (exit 2)"
     assert again.stderr.count("\n") == 1 and "exists" in again.stderr, again.stderr
+
+
+def test_retrain_plans_are_centred_on_the_inspection_state() -> None:
+    inspected = {"elastic_modulus_pa": 2.8e10, "damping_ratio": 0.012}
+    envelope = pipeline.centred_plan("envelope", 10, 0, inspected).envelope
+    low, high = envelope["elastic_modulus_pa"]
+    assert low < 2.8e10 < high and abs((low + high) / 2 / 2.8e10 - 1) < 0.01, envelope
+    assert envelope["damping_ratio"][0] < 0.012 < envelope["damping_ratio"][1]
+    table3 = pipeline.centred_plan("table3", 10, 0, inspected).distributions()
+    assert table3["elastic_modulus_pa"] == ("normal", 2.8e10, 2.76e9), "E ~ N(inspected, 2.76)"
+    assert table3["damping_ratio"][1] == 0.012, "damping centred on the inspected value"
+    assert pipeline.centred_plan("table3", 10, 0, {}).distributions()["damping_ratio"][1] == 0.02
