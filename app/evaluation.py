@@ -1,38 +1,42 @@
-"""Pure evaluation of passages: features from a request, limits, utilisations, verdict.
+"""Pure evaluation of passages: features from a request, predictive distributions, verdict.
 
-The surrogate predicts the expected response :math:`\\bar y` over track-irregularity
-samples. One passage scatters around it with the card's coefficient of variation
-:math:`c` (``irreducible_scatter.cov``); assuming a normal scatter, the characteristic
-value at quantile :math:`q` is
+For given inputs the response :math:`y` of one passage is lognormal,
+:math:`\\ln y \\sim N(\\mu, \\sigma^2)` (``log_location``, ``log_scale`` of the graph;
+:math:`\\sigma = \\sqrt{\\sigma_a^2 + \\sigma_e^2}` includes the surrogate's own error). Each
+response reports
 
-.. math:: y_k = \\bar y \\, (1 + \\Phi^{-1}(q) \\, c),
+.. math::
 
-and the utilisation that decides the verdict is :math:`y_k / \\text{limit}`.
+    \\text{value} = \\text{expected output of the graph}, \\qquad
+    \\text{std} = e^{\\mu + \\sigma^2/2} \\sqrt{e^{\\sigma^2} - 1},
+
+    \\text{interval\\_90} = [e^{\\mu - z_{0.95} \\sigma}, e^{\\mu + z_{0.95} \\sigma}], \\qquad
+    y_k = e^{\\mu + \\Phi^{-1}(q) \\sigma},
+
+    \\text{scatter\\_cov} = \\sqrt{e^{\\sigma_a^2} - 1},
+
+and the verdict is decided on :math:`y_k / \\text{limit}` of every criterion. Inputs outside
+the card's feature ranges (the validated domain) give the verdict ``unknown``, never ``pass``.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy import special
 
-from app.errors import OutOfDomain
+from app.errors import InvalidInput, OutOfDomain
+from app.limits import limit_basis_for
 from app.schemas.bridges import BridgeOut
 from app.schemas.passages import PassageIn, ResponseValue
-from app.surrogate import Surrogate
+from app.surrogate import Prediction, Surrogate
 from app.vocab import Verdict
 
-#: Units of the known outputs, used when a card omits them.
-OUTPUT_UNITS = {
-    "max_midspan_displacement_m": "m",
-    "max_deck_acceleration_m_s2": "m/s^2",
-    "max_wheel_unloading_rate": "1",
-    "max_derailment_coefficient": "1",
-    "max_carbody_vertical_acceleration_m_s2": "m/s^2",
-    "max_carbody_lateral_acceleration_m_s2": "m/s^2",
-}
+#: Normal quantile of the two-sided 90 % interval of one passage.
+Z_95 = float(special.ndtri(0.95))
 
 
 def limit_for(output: str, bridge: BridgeOut) -> float | None:
@@ -49,11 +53,8 @@ def limit_for(output: str, bridge: BridgeOut) -> float | None:
 
 
 def output_unit(model: Surrogate, output: str) -> str:
-    """Unit of ``output`` from the card, else the known default."""
-    for entry in model.card["outputs"]:
-        if entry["name"] == output and entry.get("unit"):
-            return str(entry["unit"])
-    return OUTPUT_UNITS.get(output, "")
+    """Unit of ``output`` from the card."""
+    return model.card.output(output).unit
 
 
 @dataclass(frozen=True)
@@ -66,6 +67,7 @@ class Evaluation:
     governing_criterion: str | None
     max_utilisation: float | None
     verdict: Verdict
+    verdict_reason: str
     in_domain: bool
     warnings: list[str]
 
@@ -86,7 +88,7 @@ def feature_row(req: PassageIn, bridge: BridgeOut, model: Surrogate) -> dict[str
 
 
 def domain_warnings(values: dict[str, float], model: Surrogate) -> list[str]:
-    """One message per input outside the card's training range."""
+    """One message per input outside the card's validated range."""
     return [
         f"{f.name}={values[f.name]:.6g} outside the model's training range "
         f"[{f.min:.6g}, {f.max:.6g}] {f.unit}".rstrip()
@@ -95,32 +97,68 @@ def domain_warnings(values: dict[str, float], model: Surrogate) -> list[str]:
     ]
 
 
-def _verdict(utilisation: float | None, warning_level: float) -> Verdict:
-    if utilisation is None or utilisation < warning_level:
-        return "pass"
-    return "warning" if utilisation < 1.0 else "fail"
+@dataclass(frozen=True)
+class PassageDistribution:
+    """Summary of one passage's lognormal response (output units)."""
+
+    value: float
+    std: float
+    interval_90: tuple[float, float]
+    characteristic_value: float
+    scatter_cov: float
 
 
-def characteristic_value(value: float, cov: float | None, quantile: float) -> float:
-    """Quantile ``quantile`` of one passage's response, normal scatter around ``value``.
+def passage_distribution(
+    expected: float, mu: float, sigma_a: float, sigma: float, quantile: float
+) -> PassageDistribution:
+    """Moments and quantiles of :math:`\\ln y \\sim N(\\mu, \\sigma^2)` (module docstring).
 
     Parameters
     ----------
-    value
-        Expected response (surrogate prediction), in the output's unit.
-    cov
-        Coefficient of variation of one passage (1); ``None`` gives ``value``.
+    expected
+        The graph's expected value over irregularity samples.
+    mu, sigma
+        Log location and log scale of one passage, surrogate error included.
+    sigma_a
+        Log scale of the irregularity scatter alone.
     quantile
         Characteristic quantile q in (0.5, 1).
-
-    Returns
-    -------
-    float
-        :math:`\\bar y (1 + \\Phi^{-1}(q) c)`, in the output's unit.
     """
-    if cov is None:
-        return value
-    return value * (1.0 + float(special.ndtri(quantile)) * cov)
+    mean_sigma = math.exp(mu + 0.5 * sigma**2)
+    return PassageDistribution(
+        value=expected,
+        std=mean_sigma * math.sqrt(math.expm1(sigma**2)),
+        interval_90=(math.exp(mu - Z_95 * sigma), math.exp(mu + Z_95 * sigma)),
+        characteristic_value=math.exp(mu + float(special.ndtri(quantile)) * sigma),
+        scatter_cov=math.sqrt(math.expm1(sigma_a**2)),
+    )
+
+
+def _verdict(
+    governing: ResponseValue | None, warnings: list[str], warning_level: float
+) -> tuple[Verdict, str]:
+    if warnings:
+        return "unknown", (
+            "inputs outside the model's validated domain (" + "; ".join(warnings)
+            + "): the prediction is an extrapolation, so no verdict"
+        )
+    if governing is None or governing.utilisation is None:
+        return "unknown", "no predicted response has a limit"
+    util = governing.utilisation
+    text = (
+        f"{governing.name}: characteristic value {governing.characteristic_value:.4g} "
+        f"{governing.unit} is {util:.3f} of the limit {governing.limit:.4g}"
+    )
+    if util >= 1.0:
+        return "fail", text + " (>= 1)"
+    if util >= warning_level:
+        return "warning", text + f" (>= {warning_level:g})"
+    return "pass", text + f" (< {warning_level:g})"
+
+
+def _row_values(pred: Prediction, i: int) -> list[tuple[float, float, float, float]]:
+    return list(zip(pred.expected[i].tolist(), pred.log_location[i].tolist(),
+                    pred.log_scale_passage[i].tolist(), pred.log_scale[i].tolist(), strict=True))
 
 
 def evaluate(
@@ -145,7 +183,9 @@ def evaluate(
     Raises
     ------
     OutOfDomain
-        A request with ``strict=true`` has an input outside the training range.
+        A request with ``strict=true`` has an input outside the validated range.
+    InvalidInput
+        The model gives no finite prediction at a request's inputs (far outside its domain).
     """
     rows = [feature_row(r, b, m) for r, b, m in zip(reqs, bridges, models, strict=True)]
     warnings = [domain_warnings(v, m) for v, m in zip(rows, models, strict=True)]
@@ -153,22 +193,25 @@ def evaluate(
         if req.strict and warn:
             where = f"passages[{i}]: " if len(reqs) > 1 else ""
             raise OutOfDomain(where + "; ".join(warn))
-    preds: list[np.ndarray] = [np.empty(0)] * len(reqs)
+    preds: list[list[tuple[float, float, float, float]]] = [[] for _ in reqs]
     for model in {id(m): m for m in models}.values():
         idx = [i for i, m in enumerate(models) if m is model]
         x = np.array([list(rows[i].values()) for i in idx], dtype=np.float64)
         out = model.predict(x)
         for k, i in enumerate(idx):
-            preds[i] = out[k]
+            preds[i] = _row_values(out, k)
     return [
-        _one(rows[i], preds[i], bridges[i], models[i], warnings[i], warning_level, quantile)
+        _one(i, len(reqs), rows[i], preds[i], bridges[i], models[i], warnings[i],
+             warning_level, quantile)
         for i in range(len(reqs))
     ]
 
 
 def _one(
+    index: int,
+    count: int,
     inputs: dict[str, float],
-    pred: np.ndarray,
+    pred: list[tuple[float, float, float, float]],
     bridge: BridgeOut,
     model: Surrogate,
     warnings: list[str],
@@ -176,32 +219,50 @@ def _one(
     quantile: float,
 ) -> Evaluation:
     responses = []
-    for name, value in zip(model.outputs, pred.tolist(), strict=True):
-        limit = limit_for(name, bridge)
-        cov = model.scatter_cov[name]
-        char = characteristic_value(value, cov, quantile)
+    for spec, (expected, mu, sigma_a, sigma) in zip(model.card.outputs, pred, strict=True):
+        try:
+            dist = passage_distribution(expected, mu, sigma_a, sigma, quantile)
+        except (OverflowError, ValueError):
+            dist = None
+        limit = limit_for(spec.name, bridge)
+        numbers = () if dist is None else (
+            dist.value, dist.std, *dist.interval_90, dist.characteristic_value,
+            dist.scatter_cov, dist.characteristic_value / limit if limit else 0.0,
+        )
+        if dist is None or not all(math.isfinite(v) and v >= 0 for v in numbers):
+            where = f"passages[{index}]: " if count > 1 else ""
+            raise InvalidInput(
+                f"{where}model {model.model_id} gives no finite prediction of {spec.name} at "
+                f"{inputs}; these inputs lie far outside its validated domain"
+            )
         responses.append(
             ResponseValue(
-                name=name,
-                unit=output_unit(model, name),
-                value=value,
-                scatter_cov=cov,
-                characteristic_value=char,
+                name=spec.name,
+                unit=spec.unit,
+                value=dist.value,
+                std=dist.std,
+                interval_90=dist.interval_90,
+                characteristic_value=dist.characteristic_value,
+                skill=spec.metrics.skill,
+                scatter_cov=dist.scatter_cov,
+                surrogate_log_std=spec.surrogate_log_std,
                 limit=limit,
-                utilisation=char / limit if limit else None,
-                expected_utilisation=value / limit if limit else None,
+                limit_basis=limit_basis_for(spec.name, bridge),
+                utilisation=dist.characteristic_value / limit if limit else None,
+                expected_utilisation=dist.value / limit if limit else None,
             )
         )
     rated = [r for r in responses if r.utilisation is not None]
     governing = max(rated, key=lambda r: r.utilisation or 0.0) if rated else None
-    util = governing.utilisation if governing else None
+    verdict, reason = _verdict(governing, warnings, warning_level)
     return Evaluation(
         inputs=inputs,
         responses=responses,
         characteristic_quantile=quantile,
         governing_criterion=governing.name if governing else None,
-        max_utilisation=util,
-        verdict=_verdict(util, warning_level),
+        max_utilisation=governing.utilisation if governing else None,
+        verdict=verdict,
+        verdict_reason=reason,
         in_domain=not warnings,
         warnings=warnings,
     )

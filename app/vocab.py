@@ -1,4 +1,8 @@
-"""Fixed vocabularies of the service (feature, output and verdict names)."""
+"""Fixed vocabularies of the service (feature, output, reference and verdict names).
+
+Feature, output and reference names equal the ``Literal`` aliases of simcore's model card
+(``simcore/surrogate/card.py``); ``tests/app/test_card_schema.py`` checks both sides agree.
+"""
 
 from __future__ import annotations
 
@@ -19,5 +23,10 @@ OutputName = Literal[
 ]
 KNOWN_OUTPUTS: frozenset[str] = frozenset(get_args(OutputName))
 
-Verdict = Literal["pass", "warning", "fail"]
+#: How the surrogate normalises an output (card ``outputs[*].reference``).
+ReferenceName = Literal["static_deflection", "static_acceleration", "none"]
+
+#: Verdict of a passage; ``unknown`` when an input lies outside the model's validated domain.
+Verdict = Literal["pass", "warning", "fail", "unknown"]
+VERDICTS: tuple[str, ...] = get_args(Verdict)
 JobStatus = Literal["queued", "running", "succeeded", "failed"]

@@ -36,5 +36,8 @@ def get_model(
 def activate_model(
     bridge_id: BridgeId, version: Version, session: SessionDep, rt: RuntimeDep, _: AdminDep
 ) -> ModelOut:
-    """Verify (sha256), warm and atomically activate a version (admin)."""
+    """Verify (sha256), warm and atomically activate a version (admin).
+
+    409 if the version's card records no passed activation gate (missing or failed).
+    """
     return service.activate(session, rt, bridge_id, version)

@@ -98,9 +98,10 @@ class ExceedanceIn(StrictModel):
     n_samples: int = Field(1_000_000, ge=1000, le=50_000_000, description="Capped by settings.")
     include_irregularity_scatter: bool = Field(
         True,
-        description="Multiply each sample's prediction by (1 + CoV * z), z ~ N(0, 1), with the "
-        "card's irregularity CoV, so P covers passage-to-passage scatter too; false gives "
-        "the pure-surrogate probability (the paper's approach).",
+        description="Draw one passage per sample from the model's lognormal predictive "
+        "distribution (irregularity scatter and surrogate error), so P is the probability "
+        "that one passage exceeds the limit; false samples the expected response only (the "
+        "paper's approach).",
     )
     seed: int | None = Field(None, ge=0, le=2**63 - 1)
     n_bins: int = Field(50, ge=5, le=500)
@@ -146,9 +147,9 @@ class Histogram(BaseModel):
 class ExceedanceOut(BaseModel):
     """Monte-Carlo estimate of P(response > limit).
 
-    With ``irregularity_scatter_included`` the sampled response is one passage
-    (prediction times a normal factor of CoV ``irregularity_scatter_cov``), otherwise
-    the surrogate's expected response.
+    With ``irregularity_scatter_included`` the sampled response is one passage (lognormal
+    around the prediction, irregularity scatter and surrogate error), otherwise the
+    surrogate's expected response.
     """
 
     bridge_id: str
@@ -169,11 +170,16 @@ class ExceedanceOut(BaseModel):
     histogram: Histogram
     out_of_domain_fraction: float
     irregularity_scatter_included: bool = Field(
-        description="True if the samples carry the passage-to-passage scatter (requested and "
-        "the card has a CoV for the response)."
+        description="True if every sample is one passage drawn from lognormal(mu, sigma) at "
+        "the sampled inputs; false if it is the expected response."
     )
-    irregularity_scatter_cov: float | None = Field(
-        description="The card's CoV (1) of the response over irregularity seeds; null if none."
+    irregularity_scatter_cov: float = Field(
+        description="Mean over the samples of the passage-to-passage CoV (1) of the response, "
+        "sqrt(exp(sigma_a^2) - 1)."
+    )
+    surrogate_log_std: float = Field(
+        description="The surrogate's own error sigma_e (log scale, 1) from the card; part of "
+        "sigma when the scatter is included."
     )
     warnings: list[str]
     distributions: dict[str, dict[str, float | str | None]]

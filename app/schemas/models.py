@@ -23,6 +23,14 @@ class ModelOut(BaseModel):
     registered_at: datetime
     features: list[str]
     outputs: list[str]
+    gate_passed: bool | None = Field(
+        description="The card's activation gate: true passed, false failed, null no gate."
+    )
+    gate_reasons: list[str] = Field(description="Why the gate failed (empty if it passed).")
+    activatable: bool = Field(
+        description="Whether admin activation is allowed (a valid card with a passed gate); "
+        "start-up auto-activates only such versions."
+    )
     card: dict[str, Any] | None = None
 
 

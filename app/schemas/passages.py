@@ -3,13 +3,27 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, Strict, StrictBool
 
 from app.schemas.bridges import BRIDGE_ID_PATTERN, DEFAULT_BRIDGE_ID
-from app.schemas.common import StrictModel, UtcSafeDatetime, with_examples
+from app.schemas.common import Range, StrictModel, UtcSafeDatetime, with_examples
 from app.vocab import Verdict
+
+#: Physically possible values of the passage inputs (anything else is refused with 422);
+#: the model's validated domain (card feature ranges) is narrower and gives ``unknown``.
+PASSAGE_RANGES: dict[str, Range] = {
+    "speed_kmh": Range(0, 600, low_open=True),
+    "carbody_mass_kg": Range(0, 200_000, low_open=True),
+    "elastic_modulus_pa": Range(1e9, 1e12, low_open=True),
+    "damping_ratio": Range(0, 0.5, low_open=True, high_open=True),
+}
+#: Strict JSON numbers (``300`` and ``300.0`` pass, ``"300"`` and ``true`` do not) in range.
+SpeedKmh = Annotated[float, Strict(), PASSAGE_RANGES["speed_kmh"]]
+CarbodyMassKg = Annotated[float, Strict(), PASSAGE_RANGES["carbody_mass_kg"]]
+ElasticModulusPa = Annotated[float, Strict(), PASSAGE_RANGES["elastic_modulus_pa"]]
+DampingRatio = Annotated[float, Strict(), PASSAGE_RANGES["damping_ratio"]]
 
 #: Hard cap of the batch schema; the settings may lower it.
 BATCH_SCHEMA_MAX = 1000
@@ -32,15 +46,15 @@ class PassageIn(StrictModel):
         description="Time of the passage (ISO 8601 with zone), between 1970-01-01T00:00:00Z "
         "and 9999-12-30T23:59:59Z after conversion to UTC; default: time received.",
     )
-    speed_kmh: float = Field(gt=0, le=600, description="Train speed, km/h.")
-    carbody_mass_kg: float | None = Field(
-        None, gt=0, le=200_000, description="Car-body mass, kg; default: mid of training range."
+    speed_kmh: SpeedKmh = Field(description="Train speed, km/h, in (0, 600].")
+    carbody_mass_kg: CarbodyMassKg | None = Field(
+        None, description="Car-body mass, kg, in (0, 200000]; default: mid of training range."
     )
-    elastic_modulus_pa: float | None = Field(
-        None, gt=1e9, le=1e12, description="Concrete E, Pa; default: bridge inspection value."
+    elastic_modulus_pa: ElasticModulusPa | None = Field(
+        None, description="Concrete E, Pa, in (1e9, 1e12]; default: bridge inspection value."
     )
-    damping_ratio: float | None = Field(
-        None, gt=0, lt=0.5, description="Damping ratio, 1; default: bridge inspection value."
+    damping_ratio: DampingRatio | None = Field(
+        None, description="Damping ratio, 1, in (0, 0.5); default: bridge inspection value."
     )
     client_passage_id: str | None = Field(
         None,
@@ -49,7 +63,10 @@ class PassageIn(StrictModel):
         pattern=r"^[A-Za-z0-9._:@/-]+$",
         description="Idempotency key per bridge: a same-body retry gets the stored answer.",
     )
-    strict: bool = Field(False, description="Refuse (422) inputs outside the training ranges.")
+    strict: StrictBool = Field(
+        False, description="Refuse (422) inputs outside the model's validated ranges instead "
+        "of answering the verdict 'unknown'."
+    )
 
     model_config = with_examples(_PASSAGE_EXAMPLE)
 
@@ -70,28 +87,46 @@ class PassageBatchIn(StrictModel):
 
 
 class ResponseValue(BaseModel):
-    """One predicted response: expected value, characteristic value, limit, utilisations.
+    """One predicted response: its distribution for one passage, limit and utilisations.
 
-    The surrogate predicts the mean over track-irregularity samples; one passage
-    scatters around it with the card's CoV, so the verdict uses the characteristic
-    value (the ``characteristic_quantile`` of a normal scatter), not the mean.
+    One passage's response is lognormal, ``ln y ~ N(mu, sigma^2)``, with ``sigma`` covering the
+    track-irregularity scatter and the surrogate's own error; the verdict uses the
+    characteristic value (quantile ``characteristic_quantile``), not the expected value.
     """
 
     name: str
     unit: str
     value: float = Field(
-        description="Surrogate prediction: the expected response over track-irregularity "
-        "samples, in `unit`."
+        description="Expected response over track-irregularity samples, in `unit`."
     )
-    scatter_cov: float | None = Field(
-        description="Passage-to-passage coefficient of variation (1) from the model card "
-        "(irregularity seeds); null if the card has none."
+    std: float = Field(
+        description="Standard deviation of one passage's response, in `unit`: "
+        "exp(mu + sigma^2/2) * sqrt(exp(sigma^2) - 1)."
+    )
+    interval_90: tuple[float, float] = Field(
+        description="[5 %, 95 %] quantiles of one passage's response, in `unit`: "
+        "exp(mu -/+ 1.6449 sigma)."
     )
     characteristic_value: float = Field(
-        description="value * (1 + k * scatter_cov) with k = Phi^-1(characteristic_quantile), "
-        "assuming a normal scatter; equals value when scatter_cov is null."
+        description="Quantile characteristic_quantile of one passage's response: "
+        "exp(mu + Phi^-1(q) sigma), in `unit`."
+    )
+    skill: float = Field(
+        description="R^2 of the expected value against held-out single passages (card "
+        "metrics.skill; 0 is no better than the constant mean)."
+    )
+    scatter_cov: float = Field(
+        description="Coefficient of variation (1) of the irregularity scatter of one passage "
+        "at these inputs: sqrt(exp(sigma_a^2) - 1)."
+    )
+    surrogate_log_std: float = Field(
+        description="The surrogate's own error on the log scale (card sigma_e, 1), included "
+        "in std, interval_90 and characteristic_value."
     )
     limit: float | None = Field(description="Code limit in `unit`; null if none applies.")
+    limit_basis: str | None = Field(
+        description="Where the limit comes from (code clause or admin text); null if no limit."
+    )
     utilisation: float | None = Field(
         description="characteristic_value / limit; this one decides the governing criterion "
         "and the verdict."
@@ -107,10 +142,15 @@ class ResponseValue(BaseModel):
                     "name": "max_wheel_unloading_rate",
                     "unit": "1",
                     "value": 0.26,
-                    "scatter_cov": 0.424,
-                    "characteristic_value": 0.441,
+                    "std": 0.11,
+                    "interval_90": [0.12, 0.46],
+                    "characteristic_value": 0.46,
+                    "skill": 0.41,
+                    "scatter_cov": 0.42,
+                    "surrogate_log_std": 0.05,
                     "limit": 0.6,
-                    "utilisation": 0.735,
+                    "limit_basis": "dP/P <= 0.6 (TB 10621)",
+                    "utilisation": 0.767,
                     "expected_utilisation": 0.433,
                 }
             ]
@@ -137,9 +177,11 @@ class PassageOut(BaseModel):
     )
     max_utilisation: float | None = Field(description="utilisation of the governing criterion.")
     verdict: Verdict = Field(
-        description="From max_utilisation: pass below WARNING_UTILISATION, warning below 1, "
-        "fail at 1 or more."
+        description="unknown if an input lies outside the model's validated domain (never "
+        "pass there); else from max_utilisation: pass below WARNING_UTILISATION, warning "
+        "below 1, fail at 1 or more."
     )
+    verdict_reason: str = Field(description="Why the verdict is what it is, in one sentence.")
     in_domain: bool
     warnings: list[str]
     model_id: str

@@ -9,12 +9,12 @@ from pathlib import Path
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.errors import InvalidModel, NotFound
+from app.errors import Conflict, InvalidModel, NotFound
 from app.orm import BridgeRow, ModelRow, utcnow
 from app.runtime import Runtime
 from app.schemas.models import ModelOut
 from app.services.bridges import to_out
-from app.surrogate import Surrogate, file_sha256, read_card
+from app.surrogate import Card, Surrogate, file_sha256, parse_card, read_card
 
 log = logging.getLogger(__name__)
 
@@ -37,22 +37,45 @@ def register_dir(session: Session, model_dir: Path) -> ModelRow:
         Bad card, sha256 mismatch, or a bridge id the database does not know.
     """
     card = read_card(model_dir)
-    onnx_path = model_dir / str(card["onnx"]["file"])
+    onnx_path = model_dir / card.onnx.file
     if not onnx_path.is_file():
         raise InvalidModel(f"{onnx_path}: ONNX file missing")
     sha = file_sha256(onnx_path)
-    if sha != str(card["onnx"]["sha256"]).lower():
+    if sha != card.onnx.sha256.lower():
         raise InvalidModel(f"{onnx_path}: sha256 {sha} differs from the card's")
-    bridge_id, version = str(card["bridge_id"]), str(card["version"])
+    bridge_id, version = card.bridge_id, card.version
     if session.get(BridgeRow, bridge_id) is None:
         raise InvalidModel(f"{model_dir}: card names unknown bridge {bridge_id!r}")
     row = session.get(ModelRow, (bridge_id, version))
     if row is None:
         row = ModelRow(bridge_id=bridge_id, version=version, registered_at=utcnow())
         session.add(row)
-    row.path, row.sha256, row.card = str(model_dir.resolve()), sha, card
+    row.path, row.sha256, row.card = str(model_dir.resolve()), sha, card.data
     session.commit()
     return row
+
+
+def stored_card(row: ModelRow) -> Card | None:
+    """The registered card of ``row`` parsed, ``None`` if it is not a valid v2 card."""
+    try:
+        return parse_card(row.card, f"model {row.bridge_id}/{row.version}")
+    except InvalidModel:
+        return None
+
+
+def gate_refusal(row: ModelRow) -> str | None:
+    """Why ``row`` may not be activated (its card records no passed gate), else ``None``."""
+    card = stored_card(row)
+    model_id = f"{row.bridge_id}/{row.version}"
+    if card is None:
+        return f"model {model_id} has no valid schema-version-2 card"
+    if card.gate is None:
+        return (f"model {model_id} was not activated: its card records no activation gate "
+                "(no validation campaign was checked)")
+    if not card.gate.passed:
+        reasons = "; ".join(card.gate.reasons) or "no reason recorded"
+        return f"model {model_id} was not activated: its activation gate failed ({reasons})"
+    return None
 
 
 def scan(session: Session, models_dir: Path) -> list[str]:
@@ -69,23 +92,37 @@ def scan(session: Session, models_dir: Path) -> list[str]:
 
 
 def load_active(session: Session, rt: Runtime) -> None:
-    """Load each bridge's active model (or activate its newest valid one if none is set)."""
+    """Load each bridge's recorded active model; with none recorded, activate the newest
+    version (numeric order) whose card records a passed activation gate.
+
+    A version whose gate is missing or failed is registered but never activated on its own.
+    """
     for bridge in session.scalars(select(BridgeRow)):
-        versions = sorted(
-            session.scalars(select(ModelRow.version).where(ModelRow.bridge_id == bridge.id)),
-            key=version_key,
-        )
-        wanted = [bridge.active_model_version] if bridge.active_model_version else versions[::-1]
+        if bridge.active_model_version:
+            wanted = [bridge.active_model_version]
+        else:
+            rows = session.scalars(select(ModelRow).where(ModelRow.bridge_id == bridge.id))
+            ordered = sorted(rows, key=lambda r: version_key(r.version), reverse=True)
+            wanted = []
+            for row in ordered:
+                refusal = gate_refusal(row)
+                if refusal is None:
+                    wanted.append(row.version)
+                else:
+                    log.warning("not auto-activating %s/%s: %s", bridge.id, row.version, refusal)
         for version in wanted:
             try:
-                activate(session, rt, bridge.id, version)
+                activate(session, rt, bridge.id, version, require_gate=False)
                 break
-            except (InvalidModel, NotFound) as exc:
+            except (InvalidModel, NotFound, Conflict) as exc:
+                session.rollback()
                 log.error("cannot load %s/%s: %s", bridge.id, version, exc.detail)
 
 
 def _out(row: ModelRow, rt: Runtime, with_card: bool) -> ModelOut:
     active = rt.models.peek(row.bridge_id)
+    card = stored_card(row)
+    gate = card.gate if card is not None else None
     return ModelOut(
         bridge_id=row.bridge_id,
         version=row.version,
@@ -95,6 +132,9 @@ def _out(row: ModelRow, rt: Runtime, with_card: bool) -> ModelOut:
         registered_at=row.registered_at,
         features=[f["name"] for f in row.card["features"]],
         outputs=[o["name"] for o in row.card["outputs"]],
+        gate_passed=None if gate is None else gate.passed,
+        gate_reasons=[] if gate is None else list(gate.reasons),
+        activatable=gate_refusal(row) is None,
         card=row.card if with_card else None,
     )
 
@@ -115,15 +155,25 @@ def get_model(session: Session, rt: Runtime, bridge_id: str, version: str) -> Mo
     return _out(row, rt, True)
 
 
-def activate(session: Session, rt: Runtime, bridge_id: str, version: str) -> ModelOut:
+def activate(
+    session: Session, rt: Runtime, bridge_id: str, version: str, require_gate: bool = True
+) -> ModelOut:
     """Load, verify and warm a version, record it as active, then swap it in.
 
     The old model keeps serving until the swap; any failure leaves it active.
+
+    Parameters
+    ----------
+    require_gate
+        Refuse a version whose card records no passed activation gate (admin activation);
+        only the start-up reload of an already recorded active version skips this.
 
     Raises
     ------
     NotFound
         Unknown bridge or version.
+    Conflict
+        The card's activation gate is missing or failed.
     InvalidModel
         The file's sha256 differs from the card or the registration, or it cannot run.
     """
@@ -131,6 +181,9 @@ def activate(session: Session, rt: Runtime, bridge_id: str, version: str) -> Mod
     bridge = session.get(BridgeRow, bridge_id)
     if row is None or bridge is None:
         raise NotFound(f"model {bridge_id}/{version} not found")
+    refusal = gate_refusal(row) if require_gate else None
+    if refusal is not None:
+        raise Conflict(refusal)
     with rt.models.activation_lock:
         model = Surrogate(Path(row.path), threads=rt.settings.onnx_threads)
         if model.sha256 != row.sha256:

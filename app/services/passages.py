@@ -107,6 +107,7 @@ async def record(rt: Runtime, reqs: Sequence[PassageIn]) -> tuple[list[dict[str,
                 governing_criterion=ev.governing_criterion,
                 max_utilisation=ev.max_utilisation,
                 verdict=ev.verdict,
+                verdict_reason=ev.verdict_reason,
                 in_domain=ev.in_domain,
                 warnings=ev.warnings,
                 model_id=model.model_id,
@@ -220,7 +221,7 @@ CSV_COLUMNS = (
     + sorted(KNOWN_OUTPUTS)
     + [f"{name}_characteristic" for name in sorted(KNOWN_OUTPUTS)]
     + ["characteristic_quantile", "governing_criterion", "max_utilisation", "verdict",
-       "in_domain", "model_id"]
+       "verdict_reason", "in_domain", "model_id"]
 )
 
 

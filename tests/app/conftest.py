@@ -50,11 +50,3 @@ def client(make_settings: Callable[..., Settings]) -> Iterator[TestClient]:
     with TestClient(create_app(make_settings())) as test_client:
         yield test_client
 
-
-@pytest.fixture
-def plain_client(make_settings: Callable[..., Settings], tmp_path: Path) -> Iterator[TestClient]:
-    """TestClient whose paper-23m model card has no ``irreducible_scatter``."""
-    root = tmp_path / "plain-models"
-    build_model(root, "paper-23m", "1", scatter=False)
-    with TestClient(create_app(make_settings(models_dir=root))) as test_client:
-        yield test_client

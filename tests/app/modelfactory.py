@@ -1,4 +1,10 @@
-"""Real small ONNX surrogates for the tests (tanh network per docs/model_artifact.md).
+"""Real small predictive surrogates for the tests, fitted and exported with simcore.
+
+:func:`build_model` fits a :class:`~simcore.surrogate.predictive.PredictiveSurrogate`
+(``hidden=3, variance_hidden=2, max_epochs=30``) on a few hundred synthetic passages whose
+responses grow with speed and fall with E, and writes it with simcore's exporter
+(``simcore.surrogate.artifact.write_artifact``), card schema version 2. The fit is done once per
+process and ``(n_outputs, seed)``; every further artifact is a fresh export of it.
 
 ``retrain_small`` has the signature of ``simcore.pipeline.retrain`` and is the
 retrain worker target injected through ``Settings.retrain_target`` in tests.
@@ -8,13 +14,14 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shutil
 import time
 from collections.abc import Callable
+from functools import lru_cache
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
-import onnx
-from onnx import TensorProto, helper, numpy_helper
 
 FEATURES = [
     {"name": "elastic_modulus_pa", "unit": "Pa", "min": 2.7e10, "max": 4.2e10},
@@ -22,87 +29,107 @@ FEATURES = [
     {"name": "carbody_mass_kg", "unit": "kg", "min": 38000.0, "max": 50000.0},
     {"name": "speed_kmh", "unit": "km/h", "min": 200.0, "max": 380.0},
 ]
-#: Output name, unit, typical value (the network adds a bounded tanh term) and the CoV of
-#: the irreducible scatter written to the card (the paper point's 20-seed values).
+#: Output name, unit, value at the paper point (E 34.5 GPa, 300 km/h) of the synthetic
+#: responses and their log-scale scatter over "irregularity seeds" (about the paper point's
+#: 20-seed CoVs).
 OUTPUTS = [
     ("max_midspan_displacement_m", "m", 1.0e-3, 0.017),
     ("max_deck_acceleration_m_s2", "m/s^2", 1.0, 0.196),
-    ("max_wheel_unloading_rate", "1", 0.2, 0.424),
-    ("max_derailment_coefficient", "1", 0.15, 0.356),
+    ("max_wheel_unloading_rate", "1", 0.2, 0.40),
+    ("max_derailment_coefficient", "1", 0.15, 0.35),
     ("max_carbody_vertical_acceleration_m_s2", "m/s^2", 0.3, 0.159),
     ("max_carbody_lateral_acceleration_m_s2", "m/s^2", 0.2, 0.226),
 ]
+#: Synthetic passages per fit (80 % train, 20 % held out for sigma_e and the metrics).
+N_SYNTHETIC = 300
+GateKind = Literal["passed", "failed"] | None
 
 
-def _graph(n_out: int, hidden: int, seed: int, typical: np.ndarray) -> onnx.ModelProto:
+def synthetic_passages(n: int, n_outputs: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(x, y)``: features uniform in :data:`FEATURES`, responses lognormal around
+    ``typical * (3.45e10 / E)^a * (v / 300)^2 * (M / 44 t)^0.3``."""
     rng = np.random.default_rng(seed)
     lo = np.array([f["min"] for f in FEATURES])
     hi = np.array([f["max"] for f in FEATURES])
-    w1 = rng.normal(0.0, 0.7, (len(FEATURES), hidden))
-    w1[3, :] = np.abs(w1[3, :]) + 0.3  # responses grow with speed
-    w2 = rng.normal(0.0, 1.0, (hidden, n_out)) / hidden
-    w2[:, :] = np.abs(w2)
-    consts = {
-        "mid": (lo + hi) / 2, "half": (hi - lo) / 2, "w1": w1, "b1": rng.normal(0, 0.1, hidden),
-        "w2": w2, "b2": np.zeros(n_out), "scale": 0.5 * typical, "offset": typical,
-    }
-    inits = [numpy_helper.from_array(np.asarray(v, dtype=np.float64), k) for k, v in consts.items()]
-    nodes = [
-        helper.make_node("Sub", ["features", "mid"], ["c"]),
-        helper.make_node("Div", ["c", "half"], ["u"]),
-        helper.make_node("MatMul", ["u", "w1"], ["z1"]),
-        helper.make_node("Add", ["z1", "b1"], ["a1"]),
-        helper.make_node("Tanh", ["a1"], ["h"]),
-        helper.make_node("MatMul", ["h", "w2"], ["z2"]),
-        helper.make_node("Add", ["z2", "b2"], ["y"]),
-        helper.make_node("Mul", ["y", "scale"], ["ys"]),
-        helper.make_node("Add", ["ys", "offset"], ["responses"]),
-    ]
-    graph = helper.make_graph(
-        nodes, "small_tanh_surrogate",
-        [helper.make_tensor_value_info("features", TensorProto.DOUBLE, ["N", len(FEATURES)])],
-        [helper.make_tensor_value_info("responses", TensorProto.DOUBLE, ["N", n_out])],
-        inits,
+    x = lo + (hi - lo) * rng.random((n, len(FEATURES)))
+    outputs = OUTPUTS[:n_outputs]
+    typical = np.array([o[2] for o in outputs])
+    scatter = np.array([o[3] for o in outputs])
+    e_power = np.array([1.0, 0.5, 0.3, 0.3, 0.4, 0.4])[:n_outputs]
+    trend = ((3.45e10 / x[:, [0]]) ** e_power * (x[:, [3]] / 300.0) ** 2
+             * (x[:, [2]] / 44_000.0) ** 0.3)
+    y = typical * trend * np.exp(scatter * rng.standard_normal((n, n_outputs)))
+    return x, y
+
+
+@lru_cache(maxsize=8)
+def _trained(n_outputs: int, seed: int):  # type: ignore[no-untyped-def]
+    from simcore.surrogate.training import HYPERPARAMETERS, TrainedSurrogate, fit_predictive
+
+    names = [o[0] for o in OUTPUTS[:n_outputs]]
+    x, y = synthetic_passages(N_SYNTHETIC, n_outputs, seed)
+    hyper = {"hidden": 3, "variance_hidden": 2, "max_epochs": 30}
+    estimator, metrics = fit_predictive(x, y, names, hyperparameters=hyper, seed=seed)
+    params = estimator.get_params()
+    return TrainedSurrogate(
+        estimator=estimator,
+        features=[f["name"] for f in FEATURES],
+        outputs=names,
+        metrics=metrics,
+        dataset={"file": "synthetic", "sha256": hashlib.sha256(x.tobytes()).hexdigest(),
+                 "n_samples": N_SYNTHETIC, "plan": "synthetic", "seed": seed},
+        hyperparameters={k: params[k] for k in HYPERPARAMETERS},
+        bridge={"span_m": 23.1},
+        irregularity={"spectrum": "german_low", "min_wavelength_m": 1.0,
+                      "max_wavelength_m": 80.0},
+        envelope={f["name"]: (f["min"], f["max"]) for f in FEATURES},
+        data_ranges={f["name"]: (float(x[:, k].min()), float(x[:, k].max()))
+                     for k, f in enumerate(FEATURES)},
     )
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
-    model.ir_version = 8
-    onnx.checker.check_model(model)
-    return model
+
+
+def _gate(kind: GateKind, trained):  # type: ignore[no-untyped-def]
+    if kind is None:
+        return None
+    from simcore.surrogate.card import GateResult
+    from simcore.surrogate.gate import DEFAULT_THRESHOLDS
+
+    passed = kind == "passed"
+    return GateResult(
+        passed=passed,
+        checked_at="2026-12-13T08:00:00Z",
+        validation={"file": "validation.csv", "sha256": "0" * 64, "n_samples": 60,
+                    "plan": "table3", "seed": 7},
+        thresholds=DEFAULT_THRESHOLDS,
+        metrics=trained.metrics,
+        active_model=None,
+        active_metrics=None,
+        reasons=[] if passed else ["validation set has 12 passages, needs at least 40"],
+    )
 
 
 def build_model(models_dir: Path, bridge_id: str = "paper-23m", version: str = "1",
-                n_outputs: int = 6, seed: int = 0, scatter: bool = True) -> Path:
+                n_outputs: int = 6, seed: int = 0, gate: GateKind = "passed") -> Path:
     """Write ``models_dir/bridge_id/version/{model.onnx, card.json}``; returns the directory.
 
-    ``scatter=False`` writes a card without ``irreducible_scatter``.
+    Parameters
+    ----------
+    n_outputs
+        The first ``n_outputs`` of :data:`OUTPUTS`.
+    seed
+        Seeds the synthetic data, the split and the networks.
+    gate
+        The card's activation gate: ``"passed"``, ``"failed"`` or ``None`` (no gate).
     """
-    outputs = OUTPUTS[:n_outputs]
-    typical = np.array([o[2] for o in outputs])
-    model = _graph(len(outputs), hidden=8, seed=seed, typical=typical)
-    out_dir = models_dir / bridge_id / version
-    out_dir.mkdir(parents=True, exist_ok=True)
-    data = model.SerializeToString()
-    (out_dir / "model.onnx").write_bytes(data)
-    card = {
-        "schema_version": 1, "bridge_id": bridge_id, "version": version,
-        "created_at": "2026-12-13T08:00:00Z", "simcore_version": "test",
-        "description": "small tanh network for tests; not physically meaningful",
-        "features": FEATURES,
-        "outputs": [
-            {"name": n, "unit": u, "metrics": {"n_test": 10, "mean_abs_rel_error": 0.01}}
-            | ({"irreducible_scatter": {"std": cov * t, "cov": cov, "n_seeds": 20}}
-               if scatter else {})
-            for n, u, t, cov in outputs
-        ],
-        "onnx": {"file": "model.onnx", "sha256": hashlib.sha256(data).hexdigest(),
-                 "input_name": "features", "output_name": "responses", "opset": 17},
-        "dataset": {"file": "none", "sha256": "0" * 64, "n_samples": 0, "plan": "test", "seed": 0},
-        "trainer": {"name": "fixture", "hyperparameters": {"hidden": 8}},
-        "bridge": {"span_m": 23.1},
-        "irregularity": {"spectrum": "none", "min_wavelength_m": 1.0, "max_wavelength_m": 80.0},
-    }
-    (out_dir / "card.json").write_text(json.dumps(card, indent=2), encoding="utf-8")
-    return out_dir
+    from simcore.surrogate.artifact import write_artifact
+
+    trained = _trained(n_outputs, seed)
+    target = Path(models_dir) / bridge_id / version
+    if target.exists():
+        shutil.rmtree(target)
+    return write_artifact(trained, Path(models_dir), bridge_id, version,
+                          description="small predictive surrogate on synthetic data, for tests",
+                          gate=_gate(gate, trained))
 
 
 def retrain_small(bridge_id: str, bridge: dict, plan: str, n_samples: int, seed: int,

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
+import shutil
 from collections.abc import Callable
+from pathlib import Path
 
 from fastapi.testclient import TestClient
 
@@ -52,3 +55,43 @@ def test_body_too_large_is_413(make_settings: Callable[..., Settings]) -> None:
                       headers={"content-type": "application/json"})
     assert resp.status_code == 413
     assert resp.json()["detail"] == "request body above the allowed 2048 bytes"
+
+
+def test_malformed_cards_are_logged_and_skipped_at_start_up(
+    make_settings: Callable[..., Settings], models_dir: Path, caplog
+) -> None:
+    good = models_dir / "paper-23m" / "1"
+    changes = {
+        "2": lambda c: c["features"][0].__setitem__("min", "abc"),
+        "3": lambda c: c.__setitem__("description", None),
+        "4": lambda c: c["outputs"][0].__setitem__("name", ["max_midspan_displacement_m"]),
+        "5": lambda c: c.__setitem__("schema_version", 1),
+    }
+    for version, change in changes.items():
+        bad = models_dir / "paper-23m" / version
+        shutil.copytree(good, bad)
+        card = json.loads((bad / "card.json").read_text())
+        card["version"] = version
+        change(card)
+        (bad / "card.json").write_text(json.dumps(card))
+    nan = models_dir / "paper-23m" / "6"
+    shutil.copytree(good, nan)
+    text = (nan / "card.json").read_text().replace('"version": "1"', '"version": "6"')
+    (nan / "card.json").write_text(text.replace('"description": "', '"skill_x": NaN, "d": "', 1))
+    (models_dir / "paper-23m" / "7").mkdir()
+    (models_dir / "paper-23m" / "7" / "card.json").write_text("[1, 2")
+    with caplog.at_level("ERROR", logger="app.services.models"):
+        with TestClient(create_app(make_settings())) as c:
+            assert c.get("/health/ready").status_code == 200
+            listing = c.get("/v1/bridges/paper-23m/models").json()
+            passage = c.post("/v1/passages", json={"bridge_id": "paper-23m", "speed_kmh": 300})
+    assert [(m["version"], m["active"]) for m in listing] == [("1", True)]
+    assert passage.status_code == 201 and passage.json()["model_version"] == "1"
+    refused = [r.getMessage() for r in caplog.records if "model refused" in r.getMessage()]
+    assert len(refused) == 6, refused
+    assert any("features.0.min: 'abc' is not of type 'number'" in m for m in refused)
+    assert any("description: None is not of type 'string'" in m for m in refused)
+    assert any("outputs.0.name: ['max_midspan_displacement_m'] is not one of" in m
+               for m in refused)
+    assert any("card schema_version 1; this service reads version 2" in m for m in refused)
+    assert sum("cannot read card" in m for m in refused) == 2, "NaN and broken JSON"

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+import pytest
 from fastapi.testclient import TestClient
 from scipy import stats
+
+from app.surrogate import Prediction, Surrogate
 
 BASE = {"bridge_id": "paper-23m", "n_samples": 20_000, "seed": 1}
 
@@ -78,6 +82,55 @@ def test_caps_and_bad_distributions(client: TestClient) -> None:
     assert resp.json()["fields"][0]["field"] == "variables.wind.[key]"
 
 
+def test_distributions_giving_impossible_inputs_are_422(client: TestClient) -> None:
+    cases = [
+        ({"speed_kmh": {"distribution": "lognormal", "mean": 1e-200, "std": 1.0}},
+         "variables.speed_kmh: the lognormal distribution gives samples outside the physically "
+         "possible range (0, 600] (e.g. 0); choose one that stays inside it"),
+        ({"damping_ratio": {"distribution": "normal", "mean": 0.02, "std": 0.02}},
+         "variables.damping_ratio: the normal distribution gives samples outside the "
+         "physically possible range (0, 0.5)"),
+        ({"damping_ratio": {"distribution": "uniform", "low": 0.4, "high": 0.6}},
+         "variables.damping_ratio: the uniform distribution gives samples outside the "
+         "physically possible range (0, 0.5)"),
+        ({"speed_kmh": {"distribution": "fixed", "value": 0}},
+         "variables.speed_kmh: the fixed distribution gives samples outside the physically "
+         "possible range (0, 600] (e.g. 0)"),
+        ({"carbody_mass_kg": {"distribution": "normal", "mean": -1e13, "std": 1}},
+         "variables.carbody_mass_kg: the normal distribution gives samples outside the "
+         "physically possible range (0, 200000]"),
+    ]
+    for variables, detail in cases:
+        resp = client.post("/v1/exceedance", json={**BASE, "variables": variables})
+        assert resp.status_code == 422, (variables, resp.text)
+        assert resp.json()["error"] == "validation_error"
+        assert resp.json()["detail"].startswith(detail), resp.json()["detail"]
+
+
+def test_non_finite_predictions_are_refused_not_counted(
+    client: TestClient, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    real = Surrogate.predict
+
+    def broken(self: Surrogate, x: np.ndarray) -> Prediction:
+        pred = real(self, x)
+        nan = x[:, 3] > 305.0  # about 16 % of the Table 3 speeds
+        for arr in (pred.expected, pred.log_location, pred.log_scale):
+            arr[nan] = np.nan
+        return pred
+
+    monkeypatch.setattr(Surrogate, "predict", broken)
+    for scatter in (True, False):
+        resp = client.post("/v1/exceedance", json={**BASE, "limit": 1e-4,
+                                                    "include_irregularity_scatter": scatter})
+        assert resp.status_code == 422, resp.text
+        detail = resp.json()["detail"]
+        assert detail.startswith("variables: model paper-23m/1 gives no finite "
+                                 "max_midspan_displacement_m for "), detail
+        assert detail.endswith("of 20000 samples; the input distributions reach far outside "
+                               "its validated domain")
+
+
 #: The paper point (Table 3 means, mid car-body mass) as fixed inputs.
 PAPER_POINT = {"elastic_modulus_pa": 3.45e10, "damping_ratio": 0.02, "carbody_mass_kg": 44000.0,
                "speed_kmh": 300.0}
@@ -94,36 +147,33 @@ def test_scatter_raises_the_probability_near_the_limit(client: TestClient) -> No
     mixed = client.post("/v1/exceedance", json={**query, "limit": limit}).json()
     assert pure["irregularity_scatter_included"] is False
     assert mixed["irregularity_scatter_included"] is True
-    assert pure["irregularity_scatter_cov"] == mixed["irregularity_scatter_cov"] == 0.424
+    assert pure["irregularity_scatter_cov"] == pytest.approx(mixed["irregularity_scatter_cov"],
+                                                             rel=0.05)
+    assert 0.2 < mixed["irregularity_scatter_cov"] < 0.8, "the card's passage scatter of dP/P"
     assert 0.005 < pure["probability"] < 0.015, "limit at the pure response's 99 % quantile"
     assert mixed["confidence_interval"]["low"] > 5 * pure["confidence_interval"]["high"]
 
 
-def test_scatter_probability_matches_the_normal_closed_form(client: TestClient) -> None:
+def test_scatter_probability_matches_the_lognormal_closed_form(client: TestClient) -> None:
     passage = {"bridge_id": "paper-23m", **PAPER_POINT}
-    value = next(r["value"] for r in client.post("/v1/passages", json=passage).json()["responses"]
-                 if r["name"] == WHEEL)
-    limit = 1.25 * value
+    answer = next(r for r in client.post("/v1/passages", json=passage).json()["responses"]
+                  if r["name"] == WHEEL)
+    low, high = answer["interval_90"]
+    mu = 0.5 * math.log(low * high)
+    sigma = math.log(high / low) / (2 * stats.norm.ppf(0.95))
+    limit = 1.25 * answer["value"]
     fixed = {name: {"distribution": "fixed", "value": v} for name, v in PAPER_POINT.items()}
     query = {**BASE, "n_samples": 50_000, "response": WHEEL, "limit": limit, "variables": fixed}
     body = client.post("/v1/exceedance", json=query).json()
-    expected = 1 - stats.norm.cdf((limit / value - 1) / 0.424)
+    expected = 1 - stats.norm.cdf((math.log(limit) - mu) / sigma)
     tolerance = 4 * math.sqrt(expected * (1 - expected) / 50_000)  # 4 binomial std errors
     assert abs(body["probability"] - expected) < tolerance, (body["probability"], expected)
-    assert math.isclose(body["mean"], value, rel_tol=0.01)
-    assert math.isclose(body["std"], 0.424 * value, rel_tol=0.02)
+    assert math.isclose(body["mean"], math.exp(mu + sigma**2 / 2), rel_tol=0.01)
+    assert math.isclose(body["std"], answer["std"], rel_tol=0.03)
+    assert math.isclose(body["irregularity_scatter_cov"], answer["scatter_cov"], rel_tol=1e-9)
+    assert body["surrogate_log_std"] == answer["surrogate_log_std"]
     pure = client.post("/v1/exceedance",
                        json={**query, "include_irregularity_scatter": False}).json()
-    assert pure["n_exceedances"] == 0 and pure["std"] < 1e-12 * value, "fixed inputs, no scatter"
-
-
-def test_card_without_scatter_warns_and_samples_the_surrogate_only(
-    plain_client: TestClient,
-) -> None:
-    body = plain_client.post("/v1/exceedance", json={**BASE, "response": WHEEL}).json()
-    assert body["irregularity_scatter_included"] is False
-    assert body["irregularity_scatter_cov"] is None
-    assert body["warnings"][0] == (
-        "model paper-23m/1 has no irreducible_scatter for max_wheel_unloading_rate; the "
-        "probability covers the input distributions only"
-    )
+    assert pure["n_exceedances"] == 0, "the expected value is below 1.25 x itself"
+    assert math.isclose(pure["mean"], answer["value"], rel_tol=1e-12)
+    assert pure["std"] < 1e-12 * answer["value"], "fixed inputs, no scatter"

@@ -7,6 +7,7 @@ import io
 import math
 from collections.abc import Callable
 
+import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 from scipy import stats
@@ -14,21 +15,26 @@ from scipy import stats
 from app.main import create_app
 from app.services.passages import encode_cursor
 from app.settings import Settings
+from app.surrogate import Surrogate
 from tests.app.conftest import ADMIN
-from tests.app.modelfactory import OUTPUTS
-
-#: CoV the fixture model's card carries per output.
-CARD_COV = {name: cov for name, _, _, cov in OUTPUTS}
 
 BODY = {"bridge_id": "paper-23m", "speed_kmh": 300.0, "passed_at": "2026-12-13T08:00:00Z"}
+#: The paper point of BODY as the surrogate sees it (E, damping from the bridge, mid mass).
+PAPER_X = [3.45e10, 0.02, 44000.0, 300.0]
+Z95 = stats.norm.ppf(0.95)
+
+
+def _by_name(body: dict) -> dict[str, dict]:
+    return {r["name"]: r for r in body["responses"]}
 
 
 def test_passage_answer_has_limits_utilisation_and_verdict(client: TestClient) -> None:
     resp = client.post("/v1/passages", json=BODY)
     assert resp.status_code == 201, resp.text
     body = resp.json()
-    disp = next(r for r in body["responses"] if r["name"] == "max_midspan_displacement_m")
+    disp = _by_name(body)["max_midspan_displacement_m"]
     assert abs(disp["limit"] - 23.1 / 1600) < 1e-12, "deflection limit is span/1600 = 14.4 mm"
+    assert disp["limit_basis"] == "TB 10621 / paper: L/1600"
     assert abs(disp["expected_utilisation"] - disp["value"] / disp["limit"]) < 1e-12
     assert abs(disp["utilisation"] - disp["characteristic_value"] / disp["limit"]) < 1e-12
     assert body["characteristic_quantile"] == 0.95
@@ -36,9 +42,56 @@ def test_passage_answer_has_limits_utilisation_and_verdict(client: TestClient) -
     worst = max(body["responses"], key=lambda r: r["utilisation"])
     assert body["governing_criterion"] == worst["name"]
     assert body["verdict"] == "pass" and body["in_domain"] is True and body["warnings"] == []
+    assert body["verdict_reason"].startswith(f"{worst['name']}: characteristic value ")
+    assert body["verdict_reason"].endswith("(< 0.8)")
     assert body["inputs"] == {"elastic_modulus_pa": 3.45e10, "damping_ratio": 0.02,
                               "carbody_mass_kg": 44000.0, "speed_kmh": 300.0}
     assert body["model_id"] == "paper-23m/1" and body["model_version"] == "1"
+
+
+def test_response_fields_are_the_lognormal_of_the_graph(client: TestClient, models_dir) -> None:
+    """value, std, interval_90, characteristic_value and scatter_cov from mu, sigma_a, sigma."""
+    body = client.post("/v1/passages", json=BODY).json()
+    model = Surrogate(models_dir / "paper-23m" / "1")
+    pred = model.predict(np.array([PAPER_X]))
+    for k, spec in enumerate(model.card.outputs):
+        r = _by_name(body)[spec.name]
+        mu, sigma_a, sigma = (pred.log_location[0, k], pred.log_scale_passage[0, k],
+                              pred.log_scale[0, k])
+        assert r["unit"] == spec.unit
+        assert r["value"] == pytest.approx(pred.expected[0, k], rel=1e-12)
+        lognormal = stats.lognorm(s=sigma, scale=np.exp(mu))
+        assert r["std"] == pytest.approx(lognormal.std(), rel=1e-9), spec.name
+        assert r["interval_90"] == pytest.approx([lognormal.ppf(0.05), lognormal.ppf(0.95)],
+                                                 rel=1e-9), spec.name
+        assert r["characteristic_value"] == pytest.approx(lognormal.ppf(0.95), rel=1e-9)
+        assert r["scatter_cov"] == pytest.approx(np.sqrt(np.expm1(sigma_a**2)), rel=1e-9)
+        assert r["skill"] == spec.metrics.skill
+        assert r["surrogate_log_std"] == spec.surrogate_log_std
+
+
+def test_response_relations(make_settings: Callable[..., Settings]) -> None:
+    """The interval holds the median; the characteristic value lies between median and 95 %."""
+    with TestClient(create_app(make_settings(characteristic_quantile=0.9))) as c:
+        body = c.post("/v1/passages", json=BODY).json()
+    assert body["characteristic_quantile"] == 0.9
+    for r in body["responses"]:
+        low, high = r["interval_90"]
+        median = math.sqrt(low * high)  # symmetric in log space
+        sigma = math.log(high / low) / (2 * Z95)
+        assert low < median < high, r["name"]
+        assert median < r["characteristic_value"] < high, r["name"]
+        assert r["characteristic_value"] == pytest.approx(
+            median * math.exp(stats.norm.ppf(0.9) * sigma), rel=1e-9)
+        assert math.isclose(r["utilisation"], r["characteristic_value"] / r["limit"],
+                            rel_tol=1e-12)
+        assert math.isfinite(r["utilisation"]) and math.isfinite(r["expected_utilisation"])
+        assert r["scatter_cov"] <= math.sqrt(math.expm1(sigma**2)) * (1 + 1e-12), (
+            "sigma_a <= sigma"
+        )
+    worst = max(body["responses"], key=lambda r: r["utilisation"])
+    assert body["governing_criterion"] == worst["name"]
+    assert body["max_utilisation"] == worst["utilisation"]
 
 
 def test_fail_verdict_when_limit_lowered(client: TestClient) -> None:
@@ -48,35 +101,30 @@ def test_fail_verdict_when_limit_lowered(client: TestClient) -> None:
     assert body["verdict"] == "fail"
     assert body["governing_criterion"] == "max_deck_acceleration_m_s2"
     assert body["max_utilisation"] > 1
+    assert body["verdict_reason"].endswith("(>= 1)")
 
 
-def test_characteristic_value_is_the_normal_quantile_of_the_card_scatter(
-    make_settings: Callable[..., Settings],
-) -> None:
-    with TestClient(create_app(make_settings(characteristic_quantile=0.99))) as c:
-        body = c.post("/v1/passages", json=BODY).json()
-    assert body["characteristic_quantile"] == 0.99
-    k = stats.norm.ppf(0.99)
-    for r in body["responses"]:
-        cov = CARD_COV[r["name"]]
-        assert r["scatter_cov"] == cov
-        assert math.isclose(r["characteristic_value"], r["value"] * (1 + k * cov), rel_tol=1e-12)
-        assert math.isclose(r["utilisation"], r["characteristic_value"] / r["limit"],
-                            rel_tol=1e-12)
-    worst = max(body["responses"], key=lambda r: r["utilisation"])
-    assert body["governing_criterion"] == worst["name"]
-    assert body["max_utilisation"] == worst["utilisation"]
+def test_limits_and_bases_come_from_the_bridge(client: TestClient) -> None:
+    patch = {"limits": {"wheel_unloading_rate": 0.55, "deck_acceleration_m_s2": 3.5},
+             "limit_basis": {"wheel_unloading_rate": "operator rule R-12: dP/P <= 0.55"}}
+    resp = client.patch("/v1/bridges/paper-23m", json=patch, headers=ADMIN)
+    assert resp.status_code == 200, resp.text
+    by_name = _by_name(client.post("/v1/passages", json=BODY).json())
+    wheel, deck = by_name["max_wheel_unloading_rate"], by_name["max_deck_acceleration_m_s2"]
+    assert wheel["limit"] == 0.55 and wheel["limit_basis"] == "operator rule R-12: dP/P <= 0.55"
+    assert deck["limit"] == 3.5
+    assert deck["limit_basis"] == "EN 1990 A2 A2.4.4.2.1: 3.5 m/s² ballasted deck"
+    assert wheel["utilisation"] == pytest.approx(wheel["characteristic_value"] / 0.55, rel=1e-12)
 
 
 def test_verdict_fails_when_only_the_characteristic_value_exceeds(client: TestClient) -> None:
-    first = client.post("/v1/passages", json=BODY).json()
-    qp = next(r for r in first["responses"] if r["name"] == "max_derailment_coefficient")
-    k = stats.norm.ppf(0.95)
-    limit = qp["value"] * (1 + 0.5 * k * CARD_COV["max_derailment_coefficient"])
+    first = _by_name(client.post("/v1/passages", json=BODY).json())
+    qp = first["max_derailment_coefficient"]
+    limit = 0.5 * (qp["value"] + qp["characteristic_value"])
     patch = {"limits": {"derailment_coefficient": limit}}
     assert client.patch("/v1/bridges/paper-23m", json=patch, headers=ADMIN).status_code == 200
     body = client.post("/v1/passages", json=BODY).json()
-    again = next(r for r in body["responses"] if r["name"] == "max_derailment_coefficient")
+    again = _by_name(body)["max_derailment_coefficient"]
     assert again["value"] < limit < again["characteristic_value"]
     assert max(r["expected_utilisation"] for r in body["responses"]) < 0.8, (
         "the expected values alone would pass"
@@ -86,40 +134,78 @@ def test_verdict_fails_when_only_the_characteristic_value_exceeds(client: TestCl
     assert body["max_utilisation"] == again["utilisation"] > 1
 
 
-def test_card_without_scatter_gives_characteristic_equal_to_value(
-    plain_client: TestClient,
+@pytest.mark.parametrize(("field", "value", "warning"), [
+    ("speed_kmh", 450.0, "speed_kmh=450 outside the model's training range [200, 380] km/h"),
+    ("elastic_modulus_pa", 2.0e10,
+     "elastic_modulus_pa=2e+10 outside the model's training range [2.7e+10, 4.2e+10] Pa"),
+    ("damping_ratio", 0.005,
+     "damping_ratio=0.005 outside the model's training range [0.01, 0.035] 1"),
+])
+def test_out_of_domain_is_unknown_and_strict_refuses(
+    client: TestClient, field: str, value: float, warning: str
 ) -> None:
-    body = plain_client.post("/v1/passages", json=BODY).json()
-    assert body["characteristic_quantile"] == 0.95
-    for r in body["responses"]:
-        assert r["scatter_cov"] is None
-        assert r["characteristic_value"] == r["value"]
-        assert r["utilisation"] == r["expected_utilisation"]
-
-
-def test_out_of_domain_warns_and_strict_refuses(client: TestClient) -> None:
-    fast = {**BODY, "speed_kmh": 450.0}
-    body = client.post("/v1/passages", json=fast).json()
+    outside = {**BODY, field: value}
+    resp = client.post("/v1/passages", json=outside)
+    assert resp.status_code == 201, resp.text
+    body = resp.json()
     assert body["in_domain"] is False
-    assert body["warnings"] == [
-        "speed_kmh=450 outside the model's training range [200, 380] km/h"
-    ]
-    resp = client.post("/v1/passages", json={**fast, "strict": True})
+    assert body["verdict"] == "unknown", "never pass outside the validated domain"
+    assert body["warnings"] == [warning]
+    assert body["verdict_reason"] == (
+        f"inputs outside the model's validated domain ({warning}): the prediction is an "
+        "extrapolation, so no verdict"
+    )
+    assert all(math.isfinite(r["utilisation"]) for r in body["responses"])
+    resp = client.post("/v1/passages", json={**outside, "strict": True})
     assert resp.status_code == 422
-    assert resp.json() == {"error": "out_of_domain",
-                           "detail": "speed_kmh=450 outside the model's training range "
-                                     "[200, 380] km/h"}
+    assert resp.json() == {"error": "out_of_domain", "detail": warning}
 
 
-def test_validation_error_names_field_and_range(client: TestClient) -> None:
-    resp = client.post("/v1/passages", json={**BODY, "speed_kmh": -5})
-    assert resp.status_code == 422
+def test_unknown_verdict_is_listed_filtered_and_exported(client: TestClient) -> None:
+    client.post("/v1/passages", json=BODY)
+    client.post("/v1/passages", json={**BODY, "speed_kmh": 450.0})
+    unknown = client.get("/v1/passages", params={"verdict": "unknown"})
+    assert unknown.status_code == 200, unknown.text
+    assert [p["inputs"]["speed_kmh"] for p in unknown.json()["items"]] == [450.0]
+    rows = list(csv.DictReader(io.StringIO(
+        client.get("/v1/passages", params={"format": "csv"}).text)))
+    assert [r["verdict"] for r in rows] == ["pass", "unknown"]
+    assert rows[1]["verdict_reason"].startswith("inputs outside the model's validated domain")
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("speed_kmh", -5, "speed_kmh: Input should be in (0, 600]"),
+    ("speed_kmh", 0, "speed_kmh: Input should be in (0, 600]"),
+    ("speed_kmh", 601, "speed_kmh: Input should be in (0, 600]"),
+    ("carbody_mass_kg", 0, "carbody_mass_kg: Input should be in (0, 200000]"),
+    ("carbody_mass_kg", 250_000, "carbody_mass_kg: Input should be in (0, 200000]"),
+    ("elastic_modulus_pa", 1e9, "elastic_modulus_pa: Input should be in (1e+09, 1e+12]"),
+    ("elastic_modulus_pa", 2e12, "elastic_modulus_pa: Input should be in (1e+09, 1e+12]"),
+    ("damping_ratio", 0, "damping_ratio: Input should be in (0, 0.5)"),
+    ("damping_ratio", 0.5, "damping_ratio: Input should be in (0, 0.5)"),
+    ("speed_kmh", True, "speed_kmh: Input should be a valid number"),
+    ("speed_kmh", "300", "speed_kmh: Input should be a valid number"),
+    ("damping_ratio", "0.02", "damping_ratio: Input should be a valid number"),
+    ("strict", "yes", "strict: Input should be a valid boolean"),
+    ("strict", 1, "strict: Input should be a valid boolean"),
+])
+def test_impossible_or_mistyped_inputs_are_422(
+    client: TestClient, field: str, value: object, message: str
+) -> None:
+    resp = client.post("/v1/passages", json={**BODY, field: value})
+    assert resp.status_code == 422, resp.text
     body = resp.json()
     assert body["error"] == "validation_error"
-    assert body["detail"] == "speed_kmh: Input should be greater than 0"
-    assert body["fields"][0]["field"] == "speed_kmh"
-    resp = client.post("/v1/passages", json={**BODY, "damping_ratio": 0.9})
-    assert resp.json()["detail"] == "damping_ratio: Input should be less than 0.5"
+    assert body["detail"] == message
+    assert body["fields"][0]["field"] == field
+
+
+def test_integers_are_accepted_for_numbers(client: TestClient) -> None:
+    resp = client.post("/v1/passages", json={**BODY, "speed_kmh": 300, "carbody_mass_kg": 44000,
+                                             "elastic_modulus_pa": 34500000000})
+    assert resp.status_code == 201, resp.text
+    assert resp.json()["inputs"] == {"elastic_modulus_pa": 3.45e10, "damping_ratio": 0.02,
+                                     "carbody_mass_kg": 44000.0, "speed_kmh": 300.0}
 
 
 def test_unknown_bridge_is_404(client: TestClient) -> None:
