@@ -35,7 +35,7 @@ def make_settings(tmp_path: Path, models_dir: Path) -> Callable[..., Settings]:
             "database_url": f"sqlite:///{tmp_path / 'db' / 'test.db'}",
             "models_dir": models_dir,
             "admin_api_key": ADMIN_KEY,
-            "retrain_target": "tests.app.modelfactory:retrain_small",
+            "retrain_target": "tests.app.retrainfactory:retrain_small",
             "onnx_threads": 1,
         }
         values.update(overrides)

@@ -6,17 +6,13 @@ responses grow with speed and fall with E, and writes it with simcore's exporter
 (``simcore.surrogate.artifact.write_artifact``), card schema version 2. The fit is done once per
 process and ``(n_outputs, seed)``; every further artifact is a fresh export of it.
 
-``retrain_small`` has the signature of ``simcore.pipeline.retrain`` and is the
-retrain worker target injected through ``Settings.retrain_target`` in tests.
+The retrain worker targets of the tests live in ``tests/app/retrainfactory.py``.
 """
 
 from __future__ import annotations
 
 import hashlib
-import json
 import shutil
-import time
-from collections.abc import Callable
 from functools import lru_cache
 from pathlib import Path
 from typing import Literal
@@ -131,29 +127,3 @@ def build_model(models_dir: Path, bridge_id: str = "paper-23m", version: str = "
                           description="small predictive surrogate on synthetic data, for tests",
                           gate=_gate(gate, trained))
 
-
-def retrain_small(bridge_id: str, bridge: dict, plan: str, n_samples: int, seed: int,
-                  models_dir: Path, version: str,
-                  progress: Callable[[float, str], None] | None = None) -> Path:
-    """Worker target with simcore.pipeline.retrain's signature.
-
-    Plans: ``"fail"`` raises, ``"slow"`` takes about 3 s, ``"corrupt"`` writes a
-    card whose sha256 does not match; anything else builds a small model.
-    """
-    if progress is not None:
-        progress(0.1, f"campaign of {n_samples} samples")
-    if plan == "fail":
-        raise RuntimeError("simulated campaign failure")
-    if plan == "slow":
-        for step in range(30):
-            time.sleep(0.1)
-            if progress is not None:
-                progress(0.1 + 0.02 * step, "simulating")
-    out = build_model(models_dir, bridge_id, version, n_outputs=6, seed=seed)
-    if plan == "corrupt":
-        card = json.loads((out / "card.json").read_text())
-        card["onnx"]["sha256"] = "f" * 64
-        (out / "card.json").write_text(json.dumps(card))
-    if progress is not None:
-        progress(1.0, "exported")
-    return out

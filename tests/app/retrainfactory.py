@@ -1,0 +1,140 @@
+"""Retrain worker targets for the tests, injected through ``Settings.retrain_target``.
+
+Every target has the signature of ``simcore.pipeline.retrain`` (the keyword arguments the
+service passes) and runs in the spawned worker process, so simcore is imported lazily.
+
+- :func:`retrain_small` builds a small real model (``tests.app.modelfactory.build_model``)
+  whose card records a passed gate, in about a second;
+- :func:`retrain_slow` does the same after about 3 s of reported progress;
+- :func:`retrain_failing` raises a plain ``RuntimeError``;
+- :func:`retrain_corrupt` writes a card whose sha256 does not match its ONNX file;
+- :func:`retrain_tiny` is a REAL tiny retrain: a predictive surrogate trained on the first
+  40 passages of the committed car31 campaign, checked by simcore's REAL activation gate on
+  the committed 300-passage fresh set against the bridge's active model; it raises
+  ``GateRejected`` (40 passages cannot earn activation) and writes nothing;
+- :func:`retrain_cheap` is ``simcore.pipeline.retrain`` itself with cheap passages (a
+  moving-force 2-car train, dt 2 ms, 4 modes) on one core.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from tests.app.modelfactory import build_model
+
+REPO = Path(__file__).resolve().parents[2]
+#: Committed car31 campaigns of bridge paper-23m (``make paper-model``).
+DATASETS = REPO / "models" / "paper-23m" / "datasets"
+#: Training campaign of the shipped model; :func:`retrain_tiny` keeps its first rows.
+POOL = DATASETS / "envelope-n2000-seed1.csv"
+#: Fresh passages (seeds the pool never saw): the validation set of :func:`retrain_tiny`.
+FRESH = DATASETS / "envelope-n300-seed102.csv"
+#: Training passages of :func:`retrain_tiny`.
+TINY_ROWS = 40
+#: Real physics, cheap (``tests/surrogate/conftest.py``): constant axle loads of a 2-car train,
+#: coarse time step, few modes.
+CHEAP_BASE: dict[str, Any] = {
+    "train": {"model": "moving_force", "n_cars": 2},
+    "solver": {"dt_s": 2e-3, "n_modes": 4},
+}
+Progress = Callable[[float, str], None] | None
+
+
+def retrain_small(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: int, seed: int,
+                  models_dir: Path, version: str, progress: Progress = None,
+                  active_model_dir: Path | None = None) -> Path:
+    """A small real model with a passed gate, written as ``bridge_id/version``."""
+    if progress is not None:
+        progress(0.1, f"campaign of {n_samples} samples")
+    out = build_model(models_dir, bridge_id, version, n_outputs=6, seed=seed)
+    if progress is not None:
+        progress(1.0, "exported")
+    return out
+
+
+def retrain_slow(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: int, seed: int,
+                 models_dir: Path, version: str, progress: Progress = None,
+                 active_model_dir: Path | None = None) -> Path:
+    """:func:`retrain_small` after about 3 s of progress reports."""
+    for step in range(30):
+        time.sleep(0.1)
+        if progress is not None:
+            progress(0.02 * step, "simulating")
+    return retrain_small(bridge_id, bridge, plan, n_samples, seed, models_dir, version,
+                         progress, active_model_dir)
+
+
+def retrain_failing(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: int,
+                    seed: int, models_dir: Path, version: str, progress: Progress = None,
+                    active_model_dir: Path | None = None) -> Path:
+    """Fails like a crashed campaign."""
+    if progress is not None:
+        progress(0.1, f"campaign of {n_samples} samples")
+    raise RuntimeError("simulated campaign failure")
+
+
+def retrain_corrupt(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: int,
+                    seed: int, models_dir: Path, version: str, progress: Progress = None,
+                    active_model_dir: Path | None = None) -> Path:
+    """A model whose card's sha256 does not match its ONNX file."""
+    out = retrain_small(bridge_id, bridge, plan, n_samples, seed, models_dir, version,
+                        progress, active_model_dir)
+    card = json.loads((out / "card.json").read_text())
+    card["onnx"]["sha256"] = "f" * 64
+    (out / "card.json").write_text(json.dumps(card))
+    return out
+
+
+def tiny_dataset(work: Path) -> Path:
+    """The first :data:`TINY_ROWS` passages of :data:`POOL` with its sidecar, under ``work``."""
+    rows = POOL.read_text(encoding="utf-8").splitlines()
+    work.mkdir(parents=True, exist_ok=True)
+    small = work / f"tiny-n{TINY_ROWS}.csv"
+    small.write_text("\n".join(rows[: TINY_ROWS + 1]) + "\n", encoding="utf-8")
+    small.with_suffix(".json").write_text(
+        POOL.with_suffix(".json").read_text(encoding="utf-8"), encoding="utf-8"
+    )
+    return small
+
+
+def retrain_tiny(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: int, seed: int,
+                 models_dir: Path, version: str, progress: Progress = None,
+                 active_model_dir: Path | None = None) -> Path:
+    """Train on 40 committed car31 passages, gate on 300 fresh ones; export only if it passes.
+
+    Raises
+    ------
+    GateRejected
+        When the real gate refuses the candidate (it does: 40 passages are far too few).
+    """
+    from simcore.surrogate.artifact import write_artifact
+    from simcore.surrogate.gate import GateRejected, check
+    from simcore.surrogate.training import train_surrogate
+
+    report = progress or (lambda fraction, message: None)
+    small = tiny_dataset(Path(models_dir) / bridge_id / ".campaigns" / f"tiny-{version}")
+    report(0.5, f"training on {TINY_ROWS} committed passages")
+    trained = train_surrogate(small, hyperparameters={"max_epochs": 100}, seed=seed)
+    report(0.9, "checking the candidate on the fresh passages")
+    result = check(trained, FRESH, active_model_dir)
+    if not result.passed:
+        raise GateRejected(result)
+    target = write_artifact(trained, Path(models_dir), bridge_id, version,
+                            description="tiny retrain (tests)", gate=result)
+    report(1.0, f"exported {target}")
+    return target
+
+
+def retrain_cheap(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: int, seed: int,
+                  models_dir: Path, version: str, progress: Progress = None,
+                  active_model_dir: Path | None = None) -> Path:
+    """``simcore.pipeline.retrain`` with the service's arguments, cheap passages, one core."""
+    from simcore.pipeline import retrain
+
+    return retrain(bridge_id, bridge, plan, n_samples, seed, models_dir, version,
+                   progress=progress, workers=1, active_model_dir=active_model_dir,
+                   base_config=CHEAP_BASE)
