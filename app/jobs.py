@@ -13,7 +13,9 @@ from app.worker import run_job
 
 log = logging.getLogger(__name__)
 
-#: Called in a thread when a job's worker ended: (job_id, outcome, payload).
+#: Called in a thread when a job's worker ended: (job_id, outcome, payload); outcome is
+#: ``"ok"`` (payload: the model directory), ``"rejected"`` (payload: the gate result as JSON)
+#: or ``"error"`` (payload: the error message).
 FinishCallback = Callable[[str, str, str], None]
 
 
@@ -35,6 +37,7 @@ class JobRunner:
         self._url = database_url
         self._slots = asyncio.Semaphore(max_workers)
         self._procs: dict[str, BaseProcess] = {}
+        self._pending: set[str] = set()
         self._tasks: set[asyncio.Task[None]] = set()
         self._stopping = False
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -46,6 +49,7 @@ class JobRunner:
     def launch(self, job_id: str, kwargs: dict[str, Any], finish: FinishCallback) -> None:
         """Run the job in the background (callable from any thread); ``finish`` records it."""
         assert self._loop is not None, "JobRunner.bind() was not called"
+        self._pending.add(job_id)
         self._loop.call_soon_threadsafe(self._spawn_task, job_id, kwargs, finish)
 
     def _spawn_task(self, job_id: str, kwargs: dict[str, Any], finish: FinishCallback) -> None:
@@ -54,16 +58,23 @@ class JobRunner:
         task.add_done_callback(self._tasks.discard)
 
     async def _run(self, job_id: str, kwargs: dict[str, Any], finish: FinishCallback) -> None:
-        async with self._slots:
+        try:
+            async with self._slots:
+                if self._stopping:
+                    return
+                try:
+                    outcome, payload = await asyncio.to_thread(self._execute, job_id, kwargs)
+                except Exception as exc:  # e.g. the worker process could not be started
+                    log.exception("running job %s failed", job_id)
+                    outcome, payload = "error", f"worker could not run: {exc!r}"[:2000]
             if self._stopping:
                 return
-            outcome, payload = await asyncio.to_thread(self._execute, job_id, kwargs)
-        if self._stopping:
-            return
-        try:
-            await asyncio.to_thread(finish, job_id, outcome, payload)
-        except Exception:
-            log.exception("recording the outcome of job %s failed", job_id)
+            try:
+                await asyncio.to_thread(finish, job_id, outcome, payload)
+            except Exception:
+                log.exception("recording the outcome of job %s failed", job_id)
+        finally:
+            self._pending.discard(job_id)
 
     def _execute(self, job_id: str, kwargs: dict[str, Any]) -> tuple[str, str]:
         ctx = multiprocessing.get_context("spawn")
@@ -88,9 +99,10 @@ class JobRunner:
         return outcome, payload
 
     def shutdown(self) -> list[str]:
-        """Terminate running workers; returns the ids of the jobs that were cut short."""
+        """Terminate running workers; returns the ids of the jobs that were cut short
+        (running or still waiting for a slot)."""
         self._stopping = True
-        cut = list(self._procs)
+        cut = sorted(self._pending | set(self._procs))
         for proc in list(self._procs.values()):
             proc.terminate()
         for proc in list(self._procs.values()):

@@ -8,7 +8,8 @@ from typing import Any
 from sqlalchemy import JSON, DateTime, Float, ForeignKey, Index, Integer, String, Text, text
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
-#: Job states; ``queued`` and ``running`` are "active" (one per bridge at a time).
+#: Job states; ``queued`` and ``running`` are "active" (one per bridge at a time); ``succeeded``,
+#: ``rejected`` and ``failed`` are terminal (``app.vocab.JobStatus``).
 JOB_ACTIVE_STATES = ("queued", "running")
 
 
@@ -98,6 +99,8 @@ class JobRow(Base):
     params: Mapped[dict[str, Any]] = mapped_column(JSON)
     version: Mapped[str] = mapped_column(String(64))
     metrics: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)
+    #: The activation gate's result of a succeeded or rejected job (migration 0003).
+    gate: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)

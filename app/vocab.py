@@ -29,4 +29,6 @@ ReferenceName = Literal["static_deflection", "static_acceleration", "none"]
 #: Verdict of a passage; ``unknown`` when an input lies outside the model's validated domain.
 Verdict = Literal["pass", "warning", "fail", "unknown"]
 VERDICTS: tuple[str, ...] = get_args(Verdict)
-JobStatus = Literal["queued", "running", "succeeded", "failed"]
+#: State of a retrain job; ``queued`` and ``running`` are active, the others terminal
+#: (``rejected``: the candidate failed the activation gate and was never written).
+JobStatus = Literal["queued", "running", "succeeded", "rejected", "failed"]
