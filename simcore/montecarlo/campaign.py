@@ -152,7 +152,7 @@ def run_campaign(
         raise CampaignMismatchError(f"{path} exists without its sidecar {side.name}")
     if side.exists():
         previous = json.loads(side.read_text(encoding="utf-8"))
-        if previous.get("campaign_hash") != campaign_hash:
+        if not isinstance(previous, dict) or previous.get("campaign_hash") != campaign_hash:
             raise CampaignMismatchError(
                 f"{path} holds another campaign (plan, seed, n_samples or base config differ)"
             )

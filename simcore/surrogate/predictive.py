@@ -11,7 +11,8 @@ modelled as lognormal,
     \mu(x) = \ln y_{ref}(x) + \beta_0 + \beta^T \ln u_c + n_\mu(u_c),
     \qquad \ln \sigma_a^2(x) = n_\sigma(u_c) + \ln 2 + \gamma_E,
 
-with :math:`y_{ref}` and the physics inputs :math:`u = (K, \zeta, M_c, v)` of
+with both networks clipped to the range of their outputs over the training inputs,
+:math:`y_{ref}` and the physics inputs :math:`u = (K, \zeta, M_c, v)` of
 :mod:`simcore.surrogate.physics` (:math:`u_c` the columns the output uses), a power law
 :math:`\beta` fitted by least squares (it carries the trend beyond the data, so no output
 saturates), and two Bayesian-regularised tanh networks: :math:`n_\mu` on the residual of the
@@ -69,6 +70,11 @@ class OutputModel:
         :math:`n_\\mu` on :math:`u_c`.
     log_variance : TanhNetwork
         :math:`n_\\sigma` on :math:`u_c`.
+    mean_bounds, log_variance_bounds : tuple of float
+        Range of each network's output over the training inputs. Predictions are clipped to
+        it, so beyond the data the networks add at most what they added within it and the
+        power law alone carries the trend (no exponential run-away of a tanh sum whose
+        terms cancel inside the data but not outside).
     """
 
     name: str
@@ -77,6 +83,17 @@ class OutputModel:
     power_law: FloatArray
     mean: TanhNetwork
     log_variance: TanhNetwork
+    mean_bounds: tuple[float, float]
+    log_variance_bounds: tuple[float, float]
+
+    def correction(self, uc: FloatArray) -> FloatArray:
+        """:math:`n_\\mu(u_c)`, clipped to its training range."""
+        return np.clip(self.mean.predict(uc), *self.mean_bounds)
+
+    def passage_variance(self, uc: FloatArray) -> FloatArray:
+        """:math:`\\sigma_a^2(u_c)`, the network clipped to its training range."""
+        log_var = np.clip(self.log_variance.predict(uc), *self.log_variance_bounds)
+        return np.exp(log_var + LOG_CHI2_OFFSET)
 
 
 @dataclass(frozen=True)
@@ -190,11 +207,17 @@ class PredictiveSurrogate(RegressorMixin, BaseEstimator):
         power_law: FloatArray = np.linalg.lstsq(design, target, rcond=None)[0].astype(float)
         residual = target - design @ power_law
         mean = self._network(self.hidden, seed).fit(u[:, columns], residual)
-        left = residual - mean.predict(u[:, columns])
+        fitted = mean.predict(u[:, columns])
+        left = residual - fitted
         floor = 1e-12 * float(np.mean(left**2)) + 1e-300
         log_variance = self._network(self.variance_hidden, None if seed is None else seed + 1)
         log_variance.fit(u[:, columns], np.log(left**2 + floor))
-        return OutputModel(name, kind, columns, power_law, mean.network_, log_variance.network_)
+        fitted_log_var = log_variance.predict(u[:, columns])
+        return OutputModel(
+            name, kind, columns, power_law, mean.network_, log_variance.network_,
+            (float(fitted.min()), float(fitted.max())),
+            (float(fitted_log_var.min()), float(fitted_log_var.max())),
+        )
 
     def _network(self, hidden: int, seed: int | None) -> BayesianRegularizationRegressor:
         return BayesianRegularizationRegressor(
@@ -225,8 +248,8 @@ class PredictiveSurrogate(RegressorMixin, BaseEstimator):
         for model in self.models_:
             uc = u[:, model.columns]
             location.append(self.physics_.log_reference(x, model.kind)
-                            + _power_design(uc) @ model.power_law + model.mean.predict(uc))
-            scale_a.append(np.sqrt(np.exp(model.log_variance.predict(uc) + LOG_CHI2_OFFSET)))
+                            + _power_design(uc) @ model.power_law + model.correction(uc))
+            scale_a.append(np.sqrt(model.passage_variance(uc)))
         mu, sigma_a = np.column_stack(location), np.column_stack(scale_a)
         sigma = np.sqrt(sigma_a**2 + self.surrogate_log_std_**2)
         return PredictiveDistribution(mu, sigma_a, sigma)

@@ -15,10 +15,12 @@ Every affine piece is folded into a few matrices, so the graph is short and fast
     \mu_{lin} = \ln x \, (A B + R_x) + \ln(M_c + M_u) R_m + c, \qquad
     h = \tanh(u W_1 + b_1),
 
-    \mu = \mu_{lin} + h W_\mu + b_\mu, \qquad \sigma_a^2 = \exp(h W_\sigma + b_\sigma),
+    \mu = \mu_{lin} + [h W_\mu + b_\mu], \qquad
+    \sigma_a^2 = \exp([h W_\sigma + b_\sigma] + \ln 2 + \gamma_E),
 
 with the networks' min-max scalings folded into :math:`W_1, b_1` and
-:math:`W_\mu, b_\mu, W_\sigma, b_\sigma`.
+:math:`W_\mu, b_\mu, W_\sigma, b_\sigma`, and :math:`[\cdot]` the clipping of each network to
+its training range (``Min`` / ``Max``).
 """
 
 from __future__ import annotations
@@ -91,7 +93,8 @@ def folded_constants(model: PredictiveSurrogate) -> dict[str, FloatArray]:
         w2[start : start + net.n_hidden, column] = net.w2 / gain
         b2[column] = (net.b2 + 1.0) / gain + float(net.y_scaling.data_min[0])
         start += net.n_hidden
-    b2[k:] += LOG_CHI2_OFFSET
+    bounds = np.array([out.mean_bounds for out in models] + [out.log_variance_bounds
+                                                              for out in models])
     mass_select = np.zeros((4, 1))
     mass_select[_MASS, 0] = 1.0
     return {
@@ -106,8 +109,13 @@ def folded_constants(model: PredictiveSurrogate) -> dict[str, FloatArray]:
         "hidden_bias": np.concatenate(b1),
         "mu_weights": w2[:, :k],
         "mu_bias": b2[:k],
+        "mu_low": bounds[:k, 0],
+        "mu_high": bounds[:k, 1],
         "log_var_weights": w2[:, k:],
         "log_var_bias": b2[k:],
+        "log_var_low": bounds[k:, 0],
+        "log_var_high": bounds[k:, 1],
+        "log_chi2_offset": np.full(k, LOG_CHI2_OFFSET),
         "surrogate_var": np.asarray(model.surrogate_log_std_, dtype=float) ** 2,
         "half": np.array(0.5),
     }
@@ -144,10 +152,14 @@ def _converter(scope: Any, operator: Any, container: Any) -> None:
     log_mass = node("Log", [node("Gemm", [x, names["mass_select"], names["unsprung_mass"]])])
     mu_lin = node("Gemm", [log_x, names["mu_log_x"], names["mu_offset"]])
     mu_lin = node("Add", [mu_lin, node("MatMul", [log_mass, names["mu_log_mass"]])])
+    def clipped(value: str, low: str, high: str) -> str:
+        return node("Max", [node("Min", [value, names[high]]), names[low]])
+
     mu_net = node("Gemm", [hidden, names["mu_weights"], names["mu_bias"]])
-    node("Add", [mu_lin, mu_net], location)
-    var_a = node("Exp", [node("Gemm", [hidden, names["log_var_weights"],
-                                       names["log_var_bias"]])])
+    node("Add", [mu_lin, clipped(mu_net, "mu_low", "mu_high")], location)
+    log_var = node("Gemm", [hidden, names["log_var_weights"], names["log_var_bias"]])
+    log_var = clipped(log_var, "log_var_low", "log_var_high")
+    var_a = node("Exp", [node("Add", [log_var, names["log_chi2_offset"]])])
     node("Sqrt", [var_a], scale_a)
     node("Sqrt", [node("Add", [var_a, names["surrogate_var"]])], scale)
     node("Exp", [node("Add", [location, node("Mul", [var_a, names["half"]])])], responses)

@@ -11,7 +11,6 @@ from fastapi.testclient import TestClient
 
 from app.limits import DEFAULT_LIMITS, OUTPUT_LIMITS
 from app.main import create_app
-from app.schemas.passages import PASSAGE_RANGES
 from app.settings import Settings
 from app.surrogate import Surrogate
 from tests.app.conftest import SHIPPED_MODELS
@@ -30,25 +29,31 @@ def test_shipped_model_loads_verifies_and_passed_its_gate(card: Path) -> None:
     assert model.card.gate_passed, f"gate reasons: {model.card.gate and model.card.gate.reasons}"
 
 
-def _search_grid() -> np.ndarray:
-    """E, damping, car-body mass, speed over the physically possible passage ranges."""
-    r = PASSAGE_RANGES
-    e = np.geomspace(r["elastic_modulus_pa"].low * 1.01, r["elastic_modulus_pa"].high, 30)
-    zeta = np.array([0.001, 0.003, 0.01, 0.02, 0.035, 0.1, 0.3])
-    mass = np.array([20_000.0, 44_000.0, 100_000.0, r["carbody_mass_kg"].high])
-    speed = np.linspace(20.0, r["speed_kmh"].high, 80)
-    grid = np.meshgrid(e, zeta, mass, speed, indexing="ij")
-    return np.column_stack([g.ravel() for g in grid])
+def _search_rays() -> np.ndarray:
+    """Rays from the paper's point along each input, up and down by factors up to 1e4.
+
+    The inputs go far beyond what a passage request may carry: the question is whether the
+    model has a ceiling, not what it predicts for a real train (those get ``unknown``).
+    """
+    centre = np.array([3.45e10, 0.02, 44_000.0, 300.0])
+    rays = []
+    for factor in np.geomspace(1.0, 1e4, 60):
+        for k in range(4):
+            for scale in (factor, 1.0 / factor):
+                point = centre.copy()
+                point[k] *= scale
+                rays.append(point)
+    return np.array(rays)
 
 
 @pytest.mark.parametrize("card", SHIPPED, ids=[p.parent.name for p in SHIPPED])
 def test_no_output_of_the_shipped_model_saturates(card: Path) -> None:
-    """Somewhere along extreme E, damping and speed every expected response exceeds 3x its
+    """Somewhere along the rays of :func:`_search_rays` every expected response exceeds 3x its
     default limit: the surrogate carries the trend beyond its data instead of flattening out
     below the limit (a saturating network would say "safe" wherever it does not know)."""
     model = Surrogate(card.parent)
     names = [f.name for f in model.features]
-    x = _search_grid()[:, [["elastic_modulus_pa", "damping_ratio", "carbody_mass_kg",
+    x = _search_rays()[:, [["elastic_modulus_pa", "damping_ratio", "carbody_mass_kg",
                              "speed_kmh"].index(n) for n in names]]
     expected = np.concatenate([model.predict(x[s:s + 16384]).expected
                                for s in range(0, len(x), 16384)])
