@@ -47,7 +47,7 @@ class Settings(BaseSettings):
     characteristic_quantile: float = Field(
         default=0.95,
         description="Quantile q of one passage's response used for the verdict: characteristic "
-        "value = value * (1 + Phi^-1(q) * CoV), normal assumption; in (0.5, 0.9999).",
+        "value = exp(mu + Phi^-1(q) sigma) of the model's lognormal; in (0.5, 0.9999).",
     )
     retrain_target: str = Field(
         default="simcore.pipeline:retrain",
