@@ -25,15 +25,20 @@ from simcore.montecarlo.schema import DEFAULT_OUTPUTS, PARAMETER_COLUMNS
 USAGE_ERROR = 2
 
 
-def _load_json(path: str | None) -> dict[str, Any]:
-    if path is None:
-        return {}
+def _read_json(path: str) -> Any:
+    """The JSON value in ``path``; a ValueError naming the file and the fault otherwise."""
     try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
+        return json.loads(Path(path).read_text(encoding="utf-8"))
     except OSError as exc:
         raise ValueError(f"cannot read {path}: {exc.strerror}") from exc
     except json.JSONDecodeError as exc:
         raise ValueError(f"{path} is not valid JSON: {exc.msg} at line {exc.lineno}") from exc
+
+
+def _load_json(path: str | None) -> dict[str, Any]:
+    if path is None:
+        return {}
+    data = _read_json(path)
     if not isinstance(data, dict):
         raise ValueError(f"{path} must hold a JSON object")
     return data
@@ -57,12 +62,7 @@ def _points(path: str | None) -> tuple[dict[str, float], ...]:
     """Check points of the points plan: a JSON list of objects with the four parameters."""
     if path is None:
         return ()
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ValueError(f"cannot read {path}: {exc.strerror}") from exc
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path} is not valid JSON: {exc.msg} at line {exc.lineno}") from exc
+    data = _read_json(path)
     if not isinstance(data, list) or not all(isinstance(p, dict) for p in data):
         raise ValueError(f"{path} must hold a JSON list of objects")
     try:

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from typing import get_args
+
+from simcore.vocabulary import OutputName
+
 #: The sampled inputs, in the order the surrogate uses them.
 PARAMETER_COLUMNS: tuple[str, ...] = (
     "elastic_modulus_pa",
@@ -47,15 +51,8 @@ ERROR_COLUMN = "error"
 #: Summary keys never stored per row (``wall_time_s`` would make reruns differ; see the sidecar).
 EXCLUDED_SUMMARY_KEYS: frozenset[str] = frozenset({"wall_time_s"})
 
-#: Outputs of the default multi-output surrogate, in card order.
-DEFAULT_OUTPUTS: tuple[str, ...] = (
-    "max_midspan_displacement_m",
-    "max_deck_acceleration_m_s2",
-    "max_wheel_unloading_rate",
-    "max_derailment_coefficient",
-    "max_carbody_vertical_acceleration_m_s2",
-    "max_carbody_lateral_acceleration_m_s2",
-)
+#: Outputs of the default surrogate, in card order.
+DEFAULT_OUTPUTS: tuple[str, ...] = get_args(OutputName)
 #: Features of the default surrogate (the paper's 4-10-1 input set).
 DEFAULT_FEATURES: tuple[str, ...] = PARAMETER_COLUMNS
 

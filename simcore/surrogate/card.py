@@ -13,19 +13,10 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from simcore.vocabulary import FeatureName, OutputName
+
 #: Version of this schema; app refuses cards of another version.
 CARD_SCHEMA_VERSION = 2
-#: Surrogate inputs app can fill from a passage request.
-FeatureName = Literal["elastic_modulus_pa", "damping_ratio", "carbody_mass_kg", "speed_kmh"]
-#: Outputs with a code limit attached.
-OutputName = Literal[
-    "max_midspan_displacement_m",
-    "max_deck_acceleration_m_s2",
-    "max_wheel_unloading_rate",
-    "max_derailment_coefficient",
-    "max_carbody_vertical_acceleration_m_s2",
-    "max_carbody_lateral_acceleration_m_s2",
-]
 ReferenceName = Literal["static_deflection", "static_acceleration", "none"]
 SLUG = r"^[a-z0-9][a-z0-9_.-]{0,63}$"
 
@@ -163,20 +154,12 @@ class ModelCard(_Card):
     irregularity: dict[str, float | int | str | None]
     gate: GateResult | None
 
-    @field_validator("features")
+    @field_validator("features", "outputs")
     @classmethod
-    def _unique_features(cls, value: list[FeatureRange]) -> list[FeatureRange]:
-        names = [f.name for f in value]
+    def _unique_names(cls, value: list[Any]) -> list[Any]:
+        names = [entry.name for entry in value]
         if len(set(names)) != len(names):
-            raise ValueError(f"feature names repeat: {names}")
-        return value
-
-    @field_validator("outputs")
-    @classmethod
-    def _unique_outputs(cls, value: list[OutputCard]) -> list[OutputCard]:
-        names = [o.name for o in value]
-        if len(set(names)) != len(names):
-            raise ValueError(f"output names repeat: {names}")
+            raise ValueError(f"names repeat: {names}")
         return value
 
     def to_json(self) -> str:
