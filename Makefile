@@ -37,7 +37,7 @@ clean:
 # and the study figures (after a physics change; ~30 min on 2 cores). See docs/surrogate.md.
 PAPER := models/paper-23m/datasets
 GEN := $(BIN)/python -m simcore generate --workers 2
-PAPER_MODEL_DESCRIPTION := Default predictive surrogate of the paper's 23.1 m bridge: per output a lognormal single-passage distribution (physics-normalised power law plus Bayesian-regularised 3/4-10-1 mean and 4-neuron log-variance tanh networks), trained on 1600 of 2000 envelope-plan car31 passages (German low interference, 1-80 m), surrogate error and metrics from the other 400, gated on 300 fresh envelope passages; feature ranges are the sampling envelope.
+PAPER_MODEL_DESCRIPTION := Default predictive surrogate of the paper's 23.1 m bridge: per output a lognormal single-passage distribution (physics-normalised power law plus Bayesian-regularised tanh networks: 10 neurons for the mean of the bridge responses, 3 for the vehicle indices, 2 for each log-variance), trained on 1600 of 2000 envelope-plan car31 passages (German low interference, 1-80 m), surrogate error and metrics from the other 400, gated on 300 fresh envelope passages; feature ranges are the sampling envelope.
 paper-model: install
 	rm -f $(PAPER)/*-seed*.csv $(PAPER)/*-seed*.json $(PAPER)/worst-points.json
 	$(GEN) --plan envelope --n-samples 2000 --seed 1 --out $(PAPER)/envelope-n2000-seed1.csv

@@ -116,7 +116,8 @@ def cmd_train(args: argparse.Namespace) -> dict[str, Any]:
     trained = train_surrogate(
         Path(args.dataset),
         outputs=_columns(args.outputs) if args.outputs else None,
-        hyperparameters={"hidden": args.hidden, "variance_hidden": args.variance_hidden},
+        hyperparameters={"hidden": args.hidden, "index_hidden": args.index_hidden,
+                         "variance_hidden": args.variance_hidden},
         test_fraction=args.test_fraction,
         seed=args.seed,
     )
@@ -244,8 +245,11 @@ def add_pipeline_commands(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument(
         "--outputs", help=f"comma list (default: those of {','.join(DEFAULT_OUTPUTS)} present)"
     )
-    train.add_argument("--hidden", type=int, default=10, help="neurons of each mean network")
-    train.add_argument("--variance-hidden", type=int, default=4,
+    train.add_argument("--hidden", type=int, default=10,
+                       help="neurons of the mean network of each bridge response")
+    train.add_argument("--index-hidden", type=int, default=3,
+                       help="neurons of the mean network of each vehicle index")
+    train.add_argument("--variance-hidden", type=int, default=2,
                        help="neurons of each log-variance network")
     train.add_argument("--test-fraction", type=float, default=0.2,
                        help="held-out share: calibrates the surrogate error, gives the metrics")

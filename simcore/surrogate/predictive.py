@@ -142,7 +142,11 @@ class PredictiveSurrogate(RegressorMixin, BaseEstimator):
     outputs : sequence of str
         Output names, in the column order of the targets given to :meth:`fit`.
     hidden : int
-        Hidden neurons of each mean network.
+        Hidden neurons of the mean network of each bridge response (displacement, deck
+        acceleration).
+    index_hidden : int
+        Hidden neurons of the mean network of each vehicle index (dominated by the unknown
+        irregularity sample, so a small network learns all there is; it keeps the graph fast).
     variance_hidden : int
         Hidden neurons of each log-variance network.
     max_epochs : int
@@ -163,13 +167,15 @@ class PredictiveSurrogate(RegressorMixin, BaseEstimator):
         physics: PhysicsScaling | None = None,
         outputs: Sequence[str] = DEFAULT_OUTPUTS,
         hidden: int = 10,
-        variance_hidden: int = 4,
+        index_hidden: int = 3,
+        variance_hidden: int = 2,
         max_epochs: int = 1000,
         random_state: int | None = None,
     ) -> None:
         self.physics = physics
         self.outputs = outputs
         self.hidden = hidden
+        self.index_hidden = index_hidden
         self.variance_hidden = variance_hidden
         self.max_epochs = max_epochs
         self.random_state = random_state
@@ -206,7 +212,8 @@ class PredictiveSurrogate(RegressorMixin, BaseEstimator):
         design = _power_design(u[:, columns])
         power_law: FloatArray = np.linalg.lstsq(design, target, rcond=None)[0].astype(float)
         residual = target - design @ power_law
-        mean = self._network(self.hidden, seed).fit(u[:, columns], residual)
+        size = self.index_hidden if kind == "none" else self.hidden
+        mean = self._network(size, seed).fit(u[:, columns], residual)
         fitted = mean.predict(u[:, columns])
         left = residual - fitted
         floor = 1e-12 * float(np.mean(left**2)) + 1e-300

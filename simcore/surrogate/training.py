@@ -26,7 +26,9 @@ from simcore.surrogate.physics import PhysicsScaling
 from simcore.surrogate.predictive import PredictiveDistribution, PredictiveSurrogate
 
 #: Hyper-parameters of the predictive surrogate recorded in the card.
-HYPERPARAMETERS: tuple[str, ...] = ("hidden", "variance_hidden", "max_epochs", "random_state")
+HYPERPARAMETERS: tuple[str, ...] = (
+    "hidden", "index_hidden", "variance_hidden", "max_epochs", "random_state"
+)
 TRAINERS: dict[str, type[BaseEstimator]] = {
     "bayesian_regularization": BayesianRegularizationRegressor,
     "levenberg_marquardt": LevenbergMarquardtRegressor,
