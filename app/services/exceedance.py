@@ -223,13 +223,17 @@ def compute(rt: Runtime, req: ExceedanceIn) -> ExceedanceOut:
         pending: deque[tuple[slice, Future[tuple[np.ndarray, float]]]] = deque()
         for s in range(0, req.n_samples, chunk):
             m = min(chunk, req.n_samples - s)
-            x = np.empty((m, len(names)), dtype=np.float64)
+            # one contiguous row per variable; the helper thread transposes it for onnxruntime
+            x = np.empty((len(names), m), dtype=np.float64)
+            outside = np.zeros(m, dtype=bool)
             for j, name in enumerate(names):
-                x[:, j] = sample(dists[name], m, rng)
-                _check_possible(name, dists[name], x[:, j], PASSAGE_RANGES[name])
+                x[j] = sample(dists[name], m, rng)
+                _check_possible(name, dists[name], x[j], PASSAGE_RANGES[name])
+                outside |= x[j] < lo[j]
+                outside |= x[j] > hi[j]
             z = rng.standard_normal(m) if scatter else None
-            pending.append((slice(s, s + m), pool.submit(_run_chunk, model, x, col, z)))
-            n_outside += int(np.count_nonzero(np.any((x < lo) | (x > hi), axis=1)))
+            pending.append((slice(s, s + m), pool.submit(_run_chunk, model, x.T, col, z)))
+            n_outside += int(np.count_nonzero(outside))
             if len(pending) > INFERENCE_THREADS:
                 rows, future = pending.popleft()
                 y[rows], part = future.result()
