@@ -225,15 +225,15 @@ def compute(rt: Runtime, req: ExceedanceIn) -> ExceedanceOut:
             m = min(chunk, req.n_samples - s)
             # one contiguous row per variable; the helper thread transposes it for onnxruntime
             x = np.empty((len(names), m), dtype=np.float64)
-            outside = np.zeros(m, dtype=bool)
+            off_domain = np.zeros(m, dtype=bool)
             for j, name in enumerate(names):
                 x[j] = sample(dists[name], m, rng)
                 _check_possible(name, dists[name], x[j], PASSAGE_RANGES[name])
-                outside |= x[j] < lo[j]
-                outside |= x[j] > hi[j]
+                off_domain |= x[j] < lo[j]
+                off_domain |= x[j] > hi[j]
             z = rng.standard_normal(m) if scatter else None
             pending.append((slice(s, s + m), pool.submit(_run_chunk, model, x.T, col, z)))
-            n_outside += int(np.count_nonzero(outside))
+            n_outside += int(np.count_nonzero(off_domain))
             if len(pending) > INFERENCE_THREADS:
                 rows, future = pending.popleft()
                 y[rows], part = future.result()
