@@ -21,6 +21,7 @@ the card's feature ranges (the validated domain) give the verdict ``unknown``, n
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -129,9 +130,15 @@ def passage_distribution(
         value=expected,
         std=mean_sigma * math.sqrt(math.expm1(sigma**2)),
         interval_90=(math.exp(mu - Z_95 * sigma), math.exp(mu + Z_95 * sigma)),
-        characteristic_value=math.exp(mu + float(special.ndtri(quantile)) * sigma),
+        characteristic_value=math.exp(mu + _normal_quantile(quantile) * sigma),
         scatter_cov=math.sqrt(math.expm1(sigma_a**2)),
     )
+
+
+@functools.cache
+def _normal_quantile(q: float) -> float:
+    """:math:`\\Phi^{-1}(q)`, once per quantile (the setting is fixed while serving)."""
+    return float(special.ndtri(q))
 
 
 def _verdict(

@@ -1,4 +1,5 @@
-"""Alembic: a real 0001 SQLite database upgrades to head (bridge section, limit bases)."""
+"""Alembic: real SQLite databases of older revisions upgrade to head (bridge section, limit
+bases, job gate results) and downgrade again."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from fastapi.testclient import TestClient
 import app.db
 from app.main import create_app
 from app.settings import Settings
+from tests.app.conftest import ADMIN
 
 
 def _alembic(url: str) -> Config:
@@ -89,3 +91,29 @@ def test_upgrade_from_0001_fills_the_paper_section_and_resets_insane_limits(
     with sqlite3.connect(path) as conn:
         names = {row[1] for row in conn.execute("PRAGMA table_info(bridges)")}
     assert "area_m2" not in names and "limit_basis" not in names
+
+
+def test_upgrade_0002_to_0003_keeps_jobs_and_downgrade_fails_rejected_ones(
+    tmp_path: Path, make_settings: Callable[..., Settings]
+) -> None:
+    path = tmp_path / "old.db"
+    url = f"sqlite:///{path}"
+    command.upgrade(_alembic(url), "0002")
+    with sqlite3.connect(path) as db:
+        db.execute("INSERT INTO bridges (id, name, span_m, elastic_modulus_pa, damping_ratio, "
+                   "limits, created_at, updated_at) VALUES ('b1', 'b1', 23.1, 3.45e10, 0.02, "
+                   "?, '2026-12-01 00:00:00', '2026-12-01 00:00:00')", (json.dumps(LIMITS),))
+        db.execute("INSERT INTO jobs VALUES (?, 'b1', 'succeeded', 1.0, 'done', '{}', '2', "
+                   "'{}', NULL, '2026-12-01 00:00:00', NULL, NULL)", ("b" * 32,))
+    command.upgrade(_alembic(url), "head")
+    with TestClient(create_app(make_settings(database_url=url))) as c:
+        job = c.get("/admin/jobs/" + "b" * 32, headers=ADMIN).json()
+    assert (job["status"], job["gate"], job["version"]) == ("succeeded", None, "2")
+    with sqlite3.connect(path) as db:
+        db.execute("UPDATE jobs SET status = 'rejected', gate = '{\"passed\": false}'")
+    command.downgrade(_alembic(url), "0002")
+    with sqlite3.connect(path) as db:
+        columns = [row[1] for row in db.execute("PRAGMA table_info(jobs)")]
+        status, error = db.execute("SELECT status, error FROM jobs").fetchone()
+    assert "gate" not in columns
+    assert (status, error) == ("failed", "rejected by the activation gate")

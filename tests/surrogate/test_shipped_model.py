@@ -26,6 +26,8 @@ MODEL_DIR = REPO / "models" / "paper-23m" / "1"
 DATA = REPO / "models" / "paper-23m" / "datasets"
 CARD = ModelCard.model_validate_json((MODEL_DIR / "card.json").read_text())
 DISPLACEMENT = "max_midspan_displacement_m"
+#: Column of the displacement in the graph's outputs.
+DISPLACEMENT_COLUMN = [o.name for o in CARD.outputs].index(DISPLACEMENT)
 
 
 def _onnx(x: np.ndarray) -> dict[str, np.ndarray]:
@@ -61,7 +63,7 @@ def test_extended_domain_displacement_follows_car31() -> None:
     """E 15-50 GPa, damping 0.5-5 %, 35-55 t, 150-420 km/h, both resonances: 9 of 10 within 10 %."""
     x, means = _point_means(DATA / "extended-n200-seed7.csv", DISPLACEMENT)
     assert len(means) == 10 and {221.0, 332.0} <= set(x[:, 3]) and 1.5e10 in x[:, 0]
-    expected = _onnx(x)["responses"][:, CARD.outputs.index(_output(DISPLACEMENT))]
+    expected = _onnx(x)["responses"][:, DISPLACEMENT_COLUMN]
     error = np.abs(expected / means - 1.0)
     assert np.sum(error <= 0.10) >= 9, f"relative errors against 20-seed means: {error.round(3)}"
 
@@ -76,7 +78,7 @@ def test_expected_displacement_matches_seed_means() -> None:
     falls short")."""
     scatter = read_dataset(DATA / "scatter-n20-seed0.csv")
     point = scatter.matrix(list(PARAMETER_COLUMNS))[:1]
-    column = CARD.outputs.index(_output(DISPLACEMENT))
+    column = DISPLACEMENT_COLUMN
     mean = scatter.matrix([DISPLACEMENT])[:, 0].mean()
     at_mean = _onnx(point)["responses"][0, column]
     np.testing.assert_allclose(at_mean, mean, rtol=0.01,
@@ -154,6 +156,3 @@ def test_committed_samples_regenerate_from_their_seeds() -> None:
                 err_msg=f"sample {sample.sample_id} {column} must regenerate from its seed",
             )
 
-
-def _output(name: str):  # noqa: ANN202 - the card's output entry of ``name``
-    return next(o for o in CARD.outputs if o.name == name)
