@@ -1,0 +1,190 @@
+r"""Input distributions of a reliability query, physically checked, mapped from standard space.
+
+Every random input is one independent marginal :math:`X = T(U)`, :math:`U \sim N(0, 1)`:
+
+- normal :math:`m + s\,w`, lognormal :math:`e^{\mu + \sigma w}` (given by the variable's own
+  mean and std) and uniform :math:`a + (b - a)\Phi(w)`;
+- truncated to the intersection of the requested bounds (``truncated_normal``) and the
+  variable's physically possible range, by :math:`w = \Phi^{-1}(\Phi(w_a) +
+  (\Phi(w_b) - \Phi(w_a))\Phi(u))`, evaluated from the nearer tail so that ``u`` up to about 37
+  keeps its precision.
+
+A distribution that puts more than :data:`MAX_UNPHYSICAL_MASS` of its probability outside the
+physical range (a negative speed, a damping ratio above 0.5, ...) is refused; a smaller mass is
+cut off and reported as ``truncated_mass``. A fixed value or a uniform range must lie inside
+the physical range.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import special
+
+from app.errors import InvalidInput
+from app.schemas.common import Range
+from app.schemas.exceedance import Fixed, LogNormal, Normal, TruncatedNormal, Uniform
+
+Dist = Normal | TruncatedNormal | Uniform | LogNormal | Fixed
+
+#: Largest probability a distribution may put outside the physical range before it is refused.
+MAX_UNPHYSICAL_MASS = 0.01
+
+
+def lognormal_parameters(mean: float, std: float) -> tuple[float, float]:
+    r"""``(mu, sigma)`` of :math:`\ln X` for a lognormal ``X`` with ``mean`` and ``std``.
+
+    :math:`\sigma^2 = \ln(1 + (s/m)^2)`, :math:`\mu = \ln m - \sigma^2/2`, without overflow
+    for a tiny mean.
+
+    Raises
+    ------
+    InvalidInput
+        If the parameters are not finite.
+    """
+    ratio = std / mean
+    if ratio > 1e150:
+        sigma2 = 2.0 * math.log(ratio) + math.log1p(ratio**-2)
+    else:
+        sigma2 = math.log1p(ratio**2)
+    mu = math.log(mean) - 0.5 * sigma2
+    if not (math.isfinite(mu) and math.isfinite(sigma2)) or sigma2 <= 0.0:
+        raise InvalidInput("lognormal: mean and std give no finite log-normal parameters")
+    return mu, math.sqrt(sigma2)
+
+
+def _bound(value: float, open_end: bool, up: bool) -> float:
+    """The closed bound next to an open end of a physical range."""
+    if not open_end:
+        return value
+    return math.nextafter(value, -math.inf if up else math.inf)
+
+
+@dataclass(frozen=True)
+class Marginal:
+    """One random input: ``kind`` (normal, lognormal, uniform), base parameters, truncation.
+
+    ``loc, scale`` are ``m, s`` (normal), ``mu, sigma`` of the log (lognormal) or ``a, b``
+    (uniform); ``low, high`` the truncation in the variable's unit; ``w_low, w_high`` the
+    truncation as normal scores of the base distribution.
+    """
+
+    name: str
+    kind: str
+    loc: float
+    scale: float
+    low: float
+    high: float
+    w_low: float
+    w_high: float
+    truncated_mass: float
+    given: dict[str, float | str | None]
+
+    def _score(self, x: np.ndarray) -> np.ndarray:
+        """Normal score of the (untruncated) base distribution at ``x``."""
+        if self.kind == "normal":
+            return (x - self.loc) / self.scale
+        if self.kind == "lognormal":
+            with np.errstate(divide="ignore"):
+                return (np.log(x) - self.loc) / self.scale
+        fraction = np.clip((x - self.loc) / (self.scale - self.loc), 0.0, 1.0)
+        return special.ndtri(fraction)
+
+    def _value(self, w: np.ndarray) -> np.ndarray:
+        if self.kind == "normal":
+            return self.loc + self.scale * w
+        if self.kind == "lognormal":
+            return np.exp(self.loc + self.scale * w)
+        return self.loc + (self.scale - self.loc) * special.ndtr(w)
+
+    def from_standard(self, u: np.ndarray) -> np.ndarray:
+        """The variable at standard normal ``u`` (any shape), inside ``[low, high]``."""
+        if self.truncated_mass == 0.0:
+            w = u
+        else:
+            pa, pb = special.ndtr(self.w_low), special.ndtr(self.w_high)
+            qb = special.ndtr(-self.w_high)
+            inner = pb - pa
+            lower = special.ndtri(pa + inner * special.ndtr(u))
+            upper = -special.ndtri(qb + inner * special.ndtr(-u))
+            w = np.where(u <= 0.0, lower, upper)
+        return np.clip(self._value(w), self.low, self.high)
+
+    def cdf(self, x: float) -> float:
+        """:math:`P(X \\le x)` of the truncated distribution."""
+        if x < self.low:
+            return 0.0
+        if x >= self.high:
+            return 1.0
+        pa, pb = special.ndtr(self.w_low), special.ndtr(self.w_high)
+        w = float(self._score(np.asarray(x)))
+        return float(np.clip((special.ndtr(w) - pa) / (pb - pa), 0.0, 1.0))
+
+    def mass_outside(self, low: float, high: float) -> float:
+        """Probability outside ``[low, high]``."""
+        return float(min(1.0, max(0.0, self.cdf(math.nextafter(low, -math.inf))
+                                  + 1.0 - self.cdf(high))))
+
+
+def make_marginal(name: str, dist: Dist, physical: Range) -> Marginal | float:
+    """The :class:`Marginal` of ``dist`` (a ``float`` for a fixed value), physically checked.
+
+    Raises
+    ------
+    InvalidInput
+        A fixed value or uniform range outside ``physical``, or a distribution with more than
+        :data:`MAX_UNPHYSICAL_MASS` of its probability outside it; the message names the
+        variable and the range.
+    """
+    where = f"variables.{name}"
+    lo = _bound(physical.low, physical.low_open, up=False)
+    hi = _bound(physical.high, physical.high_open, up=True)
+    if isinstance(dist, Fixed):
+        if not physical.contains(dist.value):
+            raise InvalidInput(f"{where}: value {dist.value:.6g} is outside the physically "
+                               f"possible range {physical.text()}")
+        return float(dist.value)
+    given = dist.model_dump()
+    if isinstance(dist, Uniform):
+        if not (physical.contains(dist.low) and physical.contains(dist.high)):
+            raise InvalidInput(f"{where}: uniform [{dist.low:.6g}, {dist.high:.6g}] reaches "
+                               f"outside the physically possible range {physical.text()}")
+        return Marginal(name, "uniform", dist.low, dist.high, dist.low, dist.high,
+                        -math.inf, math.inf, 0.0, given)
+    if isinstance(dist, LogNormal):
+        try:
+            loc, scale = lognormal_parameters(dist.mean, dist.std)
+        except InvalidInput as exc:
+            raise InvalidInput(f"{where}.{exc.detail}") from None
+        kind = "lognormal"
+        low, high = lo, hi
+    else:
+        kind, loc, scale = "normal", dist.mean, dist.std
+        low, high = lo, hi
+        if isinstance(dist, TruncatedNormal):
+            low = max(lo, dist.low) if dist.low is not None else lo
+            high = min(hi, dist.high) if dist.high is not None else hi
+    if not low < high:
+        raise InvalidInput(f"{where}: the truncation bounds leave nothing inside the "
+                           f"physically possible range {physical.text()}")
+    base = Marginal(name, kind, loc, scale, -math.inf, math.inf, -math.inf, math.inf, 0.0,
+                    given)
+    w_low = float(base._score(np.asarray(low))) if low > -math.inf else -math.inf
+    w_high = float(base._score(np.asarray(high))) if high < math.inf else math.inf
+    inside = float(special.ndtr(w_high) - special.ndtr(w_low))
+    if not math.isfinite(inside) or inside <= 0.0:
+        raise InvalidInput(f"{where}: the {dist.distribution} distribution has no probability "
+                           f"inside the physically possible range {physical.text()}")
+    # mass cut off by the physical range alone (a truncated_normal's own bounds are wanted)
+    w_lo_phys = float(base._score(np.asarray(lo))) if lo > -math.inf else -math.inf
+    w_hi_phys = float(base._score(np.asarray(hi))) if hi < math.inf else math.inf
+    unphysical = float(special.ndtr(w_lo_phys) + special.ndtr(-w_hi_phys))
+    if unphysical > MAX_UNPHYSICAL_MASS:
+        raise InvalidInput(
+            f"{where}: the {dist.distribution} distribution puts {unphysical:.2%} of its "
+            f"probability outside the physically possible range {physical.text()} (at most "
+            f"{MAX_UNPHYSICAL_MASS:.0%} is cut off); choose one that stays inside it"
+        )
+    return Marginal(name, kind, loc, scale, low, high, w_low, w_high, 1.0 - inside, given)

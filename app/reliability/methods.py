@@ -1,0 +1,382 @@
+r"""Reliability methods on a limit state in standard normal space.
+
+A limit state is a vectorised function ``g(u)`` of ``u`` with shape ``(n, d)``, independent
+standard normal variables, returning ``(n,)``; failure is ``g(u) <= 0`` and the failure
+probability is :math:`P_f = P[g(U) \le 0]`. Every method returns an :class:`Estimate`.
+
+- :func:`crude_monte_carlo`: :math:`\hat p = k/N`, Clopper-Pearson interval.
+- :func:`form`: the design point :math:`u^*` (the failure point nearest the origin) by the
+  improved Hasofer-Lind-Rackwitz-Fiessler iteration (Zhang and Der Kiureghian 1995), central
+  finite-difference gradients, :math:`P \approx \Phi(-\beta)`, :math:`\beta = \pm\|u^*\|`.
+- :func:`sorm`: curvatures of the limit surface at :math:`u^*` from a finite-difference
+  Hessian, Hohenbichler-Rackwitz: :math:`P \approx \Phi(-\beta)\prod_i (1 + \psi\kappa_i)^{-1/2}`
+  with :math:`\psi = \varphi(\beta)/\Phi(-\beta)`.
+- :func:`importance_sampling`: sampling density :math:`N(u^*, I)`, weights
+  :math:`\varphi(u)/\varphi(u - u^*) = e^{-u\cdot u^* + \beta^2/2}`, run until a target CoV.
+- :func:`subset_simulation`: Au and Beck (2001), intermediate probability ``p0 = 0.1``,
+  conditional samples by a preconditioned Crank-Nicolson random walk (Cotter et al. 2013),
+  CoV with the chains' correlation.
+
+Sampling intervals are at 95 %: Clopper-Pearson for crude Monte Carlo, a lognormal
+approximation of the estimator for importance sampling and subset simulation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import special
+
+LimitState = Callable[[np.ndarray], np.ndarray]
+
+#: Two-sided 95 % normal quantile.
+Z95 = 1.959963984540054
+
+
+@dataclass
+class Estimate:
+    """One method's answer for :math:`P[g \\le 0]`.
+
+    ``cov`` and ``interval`` are ``None`` for FORM and SORM (approximations, not estimators);
+    ``design_point`` and ``alpha`` (unit vector from the origin towards failure, in standard
+    space) come from FORM when it ran.
+    """
+
+    method: str
+    probability: float
+    cov: float | None
+    interval: tuple[float, float] | None
+    interval_method: str | None
+    n_evaluations: int
+    design_point: np.ndarray | None = None
+    alpha: np.ndarray | None = None
+    converged: bool = True
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def reliability_index(self) -> float | None:
+        """:math:`\\beta = -\\Phi^{-1}(P)`, ``None`` when ``P`` is 0 or 1."""
+        return reliability_index(self.probability)
+
+
+def reliability_index(p: float) -> float | None:
+    """:math:`-\\Phi^{-1}(p)`; ``None`` outside ``(0, 1)``."""
+    if not 0.0 < p < 1.0:
+        return None
+    return float(-special.ndtri(p))
+
+
+def failure_probability(beta: float) -> float:
+    """:math:`\\Phi(-\\beta)`."""
+    return float(special.ndtr(-beta))
+
+
+def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Exact binomial interval of ``k`` successes in ``n``; ``(0, 1 - a^(1/n))`` for ``k = 0``."""
+    alpha = 1.0 - level
+    if k == 0:
+        return 0.0, float(1.0 - alpha ** (1.0 / n))
+    low = float(special.betaincinv(k, n - k + 1, alpha / 2))
+    high = 1.0 if k == n else float(special.betaincinv(k + 1, n - k, 1 - alpha / 2))
+    return low, high
+
+
+def lognormal_interval(p: float, cov: float) -> tuple[float, float]:
+    """95 % interval of a positive estimator with CoV ``cov``, taken as lognormal."""
+    s = math.sqrt(math.log1p(cov * cov))
+    return p * math.exp(-Z95 * s), min(1.0, p * math.exp(Z95 * s))
+
+
+def _checked(g: LimitState, u: np.ndarray) -> np.ndarray:
+    values = np.asarray(g(u), dtype=np.float64)
+    if values.shape != (u.shape[0],):
+        raise ValueError(f"limit state returned shape {values.shape} for {u.shape[0]} points")
+    return values
+
+
+def crude_monte_carlo(
+    g: LimitState,
+    dim: int,
+    n: int,
+    rng: np.random.Generator,
+    target_cov: float | None = None,
+    chunk: int = 262_144,
+) -> Estimate:
+    """:math:`k/N` over at most ``n`` standard normal points, drawn and evaluated in chunks.
+
+    With ``target_cov`` sampling stops after the first chunk at which the CoV
+    :math:`\\sqrt{(1-p)/(Np)}` is reached (with at least 10 failures).
+    """
+    k = done = 0
+    while done < n:
+        m = min(chunk, n - done)
+        k += int(np.count_nonzero(_checked(g, rng.standard_normal((m, dim))) <= 0.0))
+        done += m
+        if target_cov is not None and k >= 10 and (done - k) / (done * k) <= target_cov**2:
+            break
+    p = k / done
+    cov = math.sqrt((1.0 - p) / (done * p)) if k > 0 else None
+    notes = [] if k else [f"no failure in {done} samples: the interval is a one-sided 95 % bound"]
+    if target_cov is not None and (cov is None or cov > target_cov):
+        notes.append(f"crude Monte Carlo stopped at the budget of {n} evaluations before the "
+                     f"target CoV {target_cov}")
+    return Estimate("crude_monte_carlo", p, cov, clopper_pearson(k, done), "clopper-pearson",
+                    done, converged=cov is not None and (target_cov is None or cov <= target_cov),
+                    notes=notes)
+
+
+@dataclass
+class _Counter:
+    """A limit state that counts its evaluations."""
+
+    g: LimitState
+    n: int = 0
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        self.n += u.shape[0]
+        return _checked(self.g, u)
+
+
+def _value_and_gradient(g: _Counter, u: np.ndarray, step: float) -> tuple[float, np.ndarray]:
+    """``g(u)`` and its central-difference gradient in one batch of ``2d + 1`` points."""
+    d = u.size
+    eye = np.eye(d) * step
+    values = g(np.vstack([u[None, :], u + eye, u - eye]))
+    return float(values[0]), (values[1 : d + 1] - values[d + 1 :]) / (2.0 * step)
+
+
+def form(
+    g: LimitState,
+    dim: int,
+    max_iterations: int = 100,
+    tol_u: float = 1e-4,
+    tol_g: float = 1e-6,
+    step: float = 1e-3,
+) -> Estimate:
+    """Design point by the improved HL-RF iteration with an Armijo line search.
+
+    Converged when ``|g(u)| <= tol_g * max(1, |g(0)|)`` and ``u`` is parallel to the
+    gradient within ``tol_u``. A zero gradient or no convergence gives ``converged=False``.
+    """
+    counter = _Counter(g)
+    u = np.zeros(dim)
+    value, grad = _value_and_gradient(counter, u, step)
+    scale = max(1.0, abs(value))
+    converged = False
+    for _ in range(max_iterations):
+        norm = float(np.linalg.norm(grad))
+        if norm == 0.0 or not math.isfinite(norm):
+            break
+        alpha = -grad / norm
+        target = (value / norm + float(alpha @ u)) * alpha
+        if abs(value) <= tol_g * scale and float(np.linalg.norm(u - float(alpha @ u) * alpha)) \
+                <= tol_u * max(1.0, float(np.linalg.norm(u))):
+            converged = True
+            break
+        direction = target - u
+        c = 2.0 * max(float(np.linalg.norm(u)) / norm, 1.0)
+        merit = 0.5 * float(u @ u) + c * abs(value)
+        slope = float(u @ direction) - c * abs(value)  # directional derivative bound
+        lambdas = 0.5 ** np.arange(6)
+        trials = u[None, :] + lambdas[:, None] * direction[None, :]
+        trial_values = counter(trials)
+        merits = 0.5 * np.einsum("ij,ij->i", trials, trials) + c * np.abs(trial_values)
+        ok = merits <= merit + 0.5 * lambdas * min(slope, 0.0)
+        pick = int(np.argmax(ok)) if ok.any() else int(np.argmin(merits))
+        u = trials[pick]
+        value, grad = _value_and_gradient(counter, u, step)
+    norm_u = float(np.linalg.norm(u))
+    g0_positive = float(counter(np.zeros((1, dim)))[0]) > 0.0
+    beta = norm_u if g0_positive else -norm_u
+    norm = float(np.linalg.norm(grad))
+    alpha = -grad / norm if norm > 0 else np.zeros(dim)
+    notes = [] if converged else [f"FORM did not converge in {max_iterations} iterations"]
+    return Estimate("form", failure_probability(beta), None, None, None, counter.n,
+                    design_point=u, alpha=alpha, converged=converged, notes=notes)
+
+
+def hessian(g: LimitState, u: np.ndarray, step: float = 1e-2) -> tuple[np.ndarray, int]:
+    """Central finite-difference Hessian of ``g`` at ``u`` and the evaluations it took."""
+    d = u.size
+    eye = np.eye(d) * step
+    points = [u, *(u + eye), *(u - eye)]
+    pairs = [(i, j) for i in range(d) for j in range(i + 1, d)]
+    for i, j in pairs:
+        points += [u + eye[i] + eye[j], u + eye[i] - eye[j], u - eye[i] + eye[j],
+                   u - eye[i] - eye[j]]
+    values = _checked(g, np.asarray(points))
+    centre, plus, minus = values[0], values[1 : d + 1], values[d + 1 : 2 * d + 1]
+    h = np.diag((plus - 2.0 * centre + minus) / step**2)
+    cross = values[2 * d + 1 :].reshape(-1, 4)
+    for (i, j), (pp, pm, mp, mm) in zip(pairs, cross, strict=True):
+        h[i, j] = h[j, i] = (pp - pm - mp + mm) / (4.0 * step**2)
+    return h, len(points)
+
+
+def sorm(g: LimitState, first: Estimate, step: float = 1e-2) -> Estimate:
+    """Hohenbichler-Rackwitz SORM at FORM's design point ``first``.
+
+    Curvatures :math:`\\kappa_i` are the eigenvalues of the Hessian projected on the tangent
+    plane, divided by the gradient's norm (positive: the surface bends away from the origin).
+    Where :math:`1 + \\psi\\kappa_i \\le 0` (a strongly concave surface) SORM does not apply
+    and FORM's value is kept, with a note.
+    """
+    assert first.design_point is not None and first.alpha is not None
+    u, alpha = first.design_point, first.alpha
+    d = u.size
+    beta = -float(special.ndtri(first.probability)) if 0 < first.probability < 1 else 0.0
+    counter = _Counter(g)
+    _, grad = _value_and_gradient(counter, u, step * 0.1)
+    h, n_h = hessian(g, u, step)
+    notes = list(first.notes)
+    estimate = Estimate("sorm", first.probability, None, None, None,
+                        first.n_evaluations + counter.n + n_h, design_point=u, alpha=alpha,
+                        converged=first.converged, notes=notes)
+    if d == 1 or beta <= 0.0:
+        return estimate
+    basis, _ = np.linalg.qr(np.column_stack([alpha, np.eye(d)]))
+    tangent = basis[:, 1:d]
+    curvatures = np.linalg.eigvalsh(tangent.T @ h @ tangent) / float(np.linalg.norm(grad))
+    psi = float(np.exp(-0.5 * beta * beta - special.log_ndtr(-beta)) / math.sqrt(2 * math.pi))
+    factors = 1.0 + psi * curvatures
+    if np.any(factors <= 0.0):
+        notes.append("SORM does not apply (a principal curvature makes 1 + psi*kappa <= 0); "
+                     "FORM's probability is kept")
+        return estimate
+    estimate.probability = first.probability * float(np.prod(factors ** -0.5))
+    return estimate
+
+
+def importance_sampling(
+    g: LimitState,
+    centre: np.ndarray,
+    rng: np.random.Generator,
+    target_cov: float,
+    max_evaluations: int,
+    first_batch: int = 1000,
+) -> Estimate:
+    """Sampling around ``centre`` (FORM's design point) until ``target_cov`` or the budget."""
+    d = centre.size
+    shift = 0.5 * float(centre @ centre)
+    n = 0
+    s1 = s2 = 0.0
+    batch = first_batch
+    cov: float | None = None
+    while n < max_evaluations:
+        m = min(batch, max_evaluations - n)
+        u = centre + rng.standard_normal((m, d))
+        fail = _checked(g, u) <= 0.0
+        w = np.exp(shift - u[fail] @ centre)
+        s1 += float(w.sum())
+        s2 += float((w * w).sum())
+        n += m
+        if s1 > 0:
+            p = s1 / n
+            var = max(s2 / n - p * p, 0.0) / n
+            cov = math.sqrt(var) / p
+            if cov <= target_cov:
+                break
+            # samples still needed at this CoV per sample (20 % margin), at most 2^18
+            need = int(1.2 * n * (cov / target_cov) ** 2) - n
+            batch = int(min(max(need, batch), 262_144))
+        else:
+            batch = min(2 * batch, 262_144)
+    p = s1 / n
+    notes = []
+    if cov is None:
+        notes.append(f"no failure in {n} importance samples around the design point")
+        return Estimate("importance_sampling", 0.0, None, None, None, n,
+                        converged=False, notes=notes)
+    if cov > target_cov:
+        notes.append(f"importance sampling stopped at the budget of {max_evaluations} "
+                     f"evaluations with CoV {cov:.3f} > target {target_cov}")
+    return Estimate("importance_sampling", p, cov, lognormal_interval(p, cov), "lognormal", n,
+                    converged=cov <= target_cov, notes=notes)
+
+
+def _chain_correlation_factor(chain_g: np.ndarray, threshold: float) -> tuple[float, float]:
+    """Fraction of chain states at or below ``threshold`` and Au-Beck's :math:`\\gamma`.
+
+    ``chain_g`` is ``(steps, chains)``: the limit-state values of the chains of one level.
+    """
+    ind = (chain_g <= threshold).astype(np.float64)
+    steps = ind.shape[0]
+    p = float(ind.mean())
+    r0 = p * (1.0 - p)
+    if r0 <= 0.0 or steps < 2:
+        return p, 0.0
+    gamma = 0.0
+    for lag in range(1, steps):
+        r = float((ind[:-lag] * ind[lag:]).mean()) - p * p
+        gamma += 2.0 * (1.0 - lag / steps) * r / r0
+    return p, max(gamma, 0.0)
+
+
+def subset_simulation(
+    g: LimitState,
+    dim: int,
+    rng: np.random.Generator,
+    n_per_level: int = 2000,
+    p0: float = 0.1,
+    max_levels: int = 20,
+    rho: float = 0.8,
+) -> Estimate:
+    """Au-Beck subset simulation; stops when a level's threshold reaches 0 or at ``max_levels``.
+
+    The CoV is :math:`\\sqrt{\\sum_j \\delta_j^2}`, :math:`\\delta_j^2 = (1-p_j)/(N p_j)
+    (1+\\gamma_j)` (levels taken independent).
+    """
+    n_seeds = int(round(n_per_level * p0))
+    steps = n_per_level // n_seeds
+    u = rng.standard_normal((n_per_level, dim))
+    values = _checked(g, u)
+    n_eval = n_per_level
+    chain_g = values[None, :]  # level 0: independent samples, one "step" each
+    probability = 1.0
+    cov2 = 0.0
+    notes: list[str] = []
+    for level in range(max_levels + 1):
+        order = np.argsort(values, kind="stable")
+        threshold = 0.5 * (values[order[n_seeds - 1]] + values[order[n_seeds]])
+        reached = threshold <= 0.0
+        final = reached or level == max_levels
+        if final:
+            threshold = 0.0
+        if level == 0:
+            p_level = float(np.mean(values <= threshold))
+            gamma = 0.0
+        else:
+            p_level, gamma = _chain_correlation_factor(chain_g, threshold)
+        if p_level == 0.0:
+            notes.append(f"subset simulation found no failure at level {level}")
+            return Estimate("subset_simulation", 0.0, None, None, None, n_eval,
+                            converged=False, notes=notes)
+        probability *= p_level
+        cov2 += (1.0 - p_level) / (p_level * n_per_level) * (1.0 + gamma)
+        if final:
+            if not reached:
+                notes.append(f"subset simulation stopped at {max_levels} levels; the last "
+                             "level's failure fraction rests on few samples")
+            break
+        seeds = order[:n_seeds]
+        current, current_g = u[seeds].copy(), values[seeds].copy()
+        states, states_g = [current.copy()], [current_g.copy()]
+        scale = math.sqrt(1.0 - rho * rho)
+        for _ in range(steps - 1):
+            candidate = rho * current + scale * rng.standard_normal(current.shape)
+            candidate_g = _checked(g, candidate)
+            n_eval += n_seeds
+            accept = candidate_g <= threshold
+            current[accept] = candidate[accept]
+            current_g[accept] = candidate_g[accept]
+            states.append(current.copy())
+            states_g.append(current_g.copy())
+        u = np.concatenate(states)
+        values = np.concatenate(states_g)
+        chain_g = np.asarray(states_g)
+    cov = math.sqrt(cov2)
+    return Estimate("subset_simulation", probability, cov, lognormal_interval(probability, cov),
+                    "lognormal", n_eval, converged=True, notes=notes)

@@ -1,0 +1,109 @@
+r"""Probability of at least one exceedance in ``N`` passages that share the bridge's state.
+
+The state :math:`s` is what every passage of the period shares: the bridge's E and damping
+(inspection estimates) and the surrogate's own error :math:`z_e` (epistemic, :math:`\sigma_e`
+from the card). Per passage vary the speed, the car-body mass and the irregularity scatter
+:math:`z_a`:
+
+.. math:: \ln y = \mu(s, x) + \sigma_e z_e + \sigma_a(s, x) z_a .
+
+Given :math:`s`, passages are independent, so with
+:math:`p(s) = E_x[\Phi((\mu + \sigma_e z_e - \ln L)/\sigma_a)]`
+
+.. math:: P_T = E_s[1 - (1 - p(s))^N],
+
+not :math:`1 - (1 - \bar p)^N`. Both expectations are tensor Gauss-Hermite quadratures in
+standard space (:data:`NODES` per variable; :math:`z_a` is integrated exactly by
+:math:`\Phi`). With ``N = 1`` :math:`P_T` is the per-passage probability, which the tests
+compare with importance sampling.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import special
+
+from app.reliability.inputs import InputModel, standard_normal_nodes
+
+#: Variables shared by every passage of the period (besides the surrogate error).
+STATE_FEATURES = ("elastic_modulus_pa", "damping_ratio")
+#: Quadrature nodes per variable (standard normal Gauss-Hermite).
+NODES: dict[str, int] = {
+    "elastic_modulus_pa": 40,
+    "damping_ratio": 12,
+    "speed_kmh": 16,
+    "carbody_mass_kg": 8,
+    "surrogate_error": 24,
+}
+#: Floor of :math:`\sigma_a` (1), so that an output without scatter stays a sharp step.
+_MIN_SCATTER = 1e-9
+
+Predict = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class PeriodResult:
+    """``period`` :math:`P_T` over ``n_passages`` and ``per_passage`` :math:`E_s[p(s)]`."""
+
+    period: float
+    per_passage: float
+    n_passages: float
+
+
+def _grid(inputs: InputModel, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Tensor nodes ``(m, len(names))`` and weights ``(m,)`` in standard space."""
+    rules = [standard_normal_nodes(NODES[name]) for name in names]
+    if not rules:
+        return np.zeros((1, 0)), np.ones(1)
+    nodes = np.array(list(itertools.product(*(r[0] for r in rules))))
+    weights = np.prod(np.array(list(itertools.product(*(r[1] for r in rules)))), axis=1)
+    return nodes, weights
+
+
+def period_probabilities(
+    predict: Predict,
+    inputs: InputModel,
+    columns: Sequence[int],
+    log_limits: Mapping[int, float],
+    surrogate_log_std: Mapping[int, float],
+    n_passages: float,
+) -> dict[int, PeriodResult]:
+    """:class:`PeriodResult` of every output column in ``columns``.
+
+    ``predict(x)`` returns :math:`\\mu` and :math:`\\sigma_a`, each ``(n, k)``.
+    """
+    random = inputs.random_features
+    state = [n for n in random if n in STATE_FEATURES]
+    passage = [n for n in random if n not in STATE_FEATURES]
+    s_nodes, s_weights = _grid(inputs, state)
+    x_nodes, x_weights = _grid(inputs, passage)
+    e_nodes, e_weights = standard_normal_nodes(NODES["surrogate_error"])
+    n_s, n_x = len(s_weights), len(x_weights)
+    u = np.empty((n_s * n_x, len(random)))
+    for j, name in enumerate(random):
+        if name in state:
+            u[:, j] = np.repeat(s_nodes[:, state.index(name)], n_x)
+        else:
+            u[:, j] = np.tile(x_nodes[:, passage.index(name)], n_s)
+    mu, sigma_a = predict(inputs.feature_matrix(u))
+    out: dict[int, PeriodResult] = {}
+    for col in columns:
+        m = mu[:, col].reshape(n_s, n_x)
+        s = np.maximum(sigma_a[:, col], _MIN_SCATTER).reshape(n_s, n_x)
+        shift = surrogate_log_std[col] * e_nodes  # (n_e,)
+        score = (m[:, :, None] + shift[None, None, :] - log_limits[col]) / s[:, :, None]
+        p_state = np.einsum("sxe,x->se", special.ndtr(score), x_weights)  # (n_s, n_e)
+        p_state = np.clip(p_state, 0.0, 1.0)
+        hit = -np.expm1(n_passages * np.log1p(-np.minimum(p_state, 1.0 - 1e-16)))
+        hit[p_state >= 1.0] = 1.0
+        weights = s_weights[:, None] * e_weights[None, :]
+        out[col] = PeriodResult(
+            period=float(np.clip((hit * weights).sum(), 0.0, 1.0)),
+            per_passage=float(np.clip((p_state * weights).sum(), 0.0, 1.0)),
+            n_passages=n_passages,
+        )
+    return out
