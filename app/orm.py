@@ -32,6 +32,10 @@ class BridgeRow(Base):
     span_m: Mapped[float] = mapped_column(Float)
     elastic_modulus_pa: Mapped[float] = mapped_column(Float)
     damping_ratio: Mapped[float] = mapped_column(Float)
+    #: Standard deviations of the inspected E (Pa) and damping ratio (1), the same for every
+    #: passage (migration 0004).
+    elastic_modulus_std_pa: Mapped[float] = mapped_column(Float)
+    damping_ratio_std: Mapped[float] = mapped_column(Float)
     #: Cross-section and mass properties (simcore ``BridgeConfig``; migration 0002).
     poisson_ratio: Mapped[float] = mapped_column(Float)
     area_m2: Mapped[float] = mapped_column(Float)

@@ -1,10 +1,12 @@
-"""Bridge schemas: span, inspection values, cross-section properties, code limits and bases.
+"""Bridge schemas: span, inspection values and their uncertainty, cross-section properties,
+code limits and bases.
 
 The bridge properties are simcore's ``BridgeConfig`` (``simcore/config.py``) with the same
 names, defaults (the paper's 23.1 m girder) and ranges, copied here because the service never
-imports simcore; ``tests/app/test_vocabulary.py`` checks both sides agree. Request numbers are
-strict JSON numbers: ``300`` and ``300.0`` pass, ``"300"`` and ``true`` are refused, and so are
-non-finite values.
+imports simcore; ``tests/app/test_vocabulary.py`` checks both sides agree. The standard
+deviations of the inspected E and damping (``STATE_STD_RANGES``) are the service's own, not
+simcore's. Request numbers are strict JSON numbers: ``300`` and ``300.0`` pass, ``"300"`` and
+``true`` are refused, and so are non-finite values.
 """
 
 from __future__ import annotations
@@ -12,7 +14,16 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated
 
-from pydantic import BaseModel, Field, Strict, StringConstraints, computed_field
+from pydantic import (
+    BaseModel,
+    Field,
+    Strict,
+    StringConstraints,
+    ValidationInfo,
+    computed_field,
+    field_validator,
+)
+from pydantic_core import PydanticCustomError
 
 from app.limits import DEFAULT_LIMITS, LIMIT_BOUNDS
 from app.schemas.common import Range, StrictModel, with_examples
@@ -37,6 +48,43 @@ BRIDGE_RANGES: dict[str, Range] = {
     "deck_width_m": Range(0, 100, low_open=True),
     "rail_height_above_shear_centre_m": Range(0, 20),
 }
+
+#: Allowed range of the standard deviation of each inspection estimate (not simcore fields:
+#: a passage uses one value of E and damping; the std is their uncertainty, the same for every
+#: passage). Each must also lie below ``STATE_STD_MAX_FRACTION`` times its mean.
+STATE_STD_RANGES: dict[str, Range] = {
+    "elastic_modulus_std_pa": Range(0, 1e11, low_open=True),
+    "damping_ratio_std": Range(0, 0.05, low_open=True),
+}
+
+#: Per std field: the mean it belongs to and its default coefficient of variation (std/mean,
+#: the paper's Table 3: E 8 %, damping 15 %).
+STATE_STD_OF: dict[str, tuple[str, float]] = {
+    "elastic_modulus_std_pa": ("elastic_modulus_pa", 0.08),
+    "damping_ratio_std": ("damping_ratio", 0.15),
+}
+
+#: A std must be below this fraction of its mean: a Normal(mean, std) state then keeps the
+#: mean more than two standard deviations above zero.
+STATE_STD_MAX_FRACTION = 0.5
+
+
+def state_std_error(name: str, std: float, mean: float) -> str | None:
+    """Why ``std`` is not a valid value of std field ``name`` for ``mean``, or ``None``.
+
+    The message names the field's range and the bound ``STATE_STD_MAX_FRACTION * mean``, e.g.
+    ``Input should be in (0, 0.05] and below 0.5 * damping_ratio = 0.01``.
+    """
+    allowed = STATE_STD_RANGES[name]
+    bound = STATE_STD_MAX_FRACTION * mean
+    if allowed.contains(std) and std < bound:
+        return None
+    mean_name = STATE_STD_OF[name][0]
+    return (
+        f"Input should be in {allowed.text()} and below {STATE_STD_MAX_FRACTION:g} * "
+        f"{mean_name} = {bound:.6g}"
+    )
+
 
 #: Cross-section and mass properties with the paper's values (simcore's defaults); span,
 #: E and damping have no default in a request.
@@ -67,6 +115,16 @@ ExtraMassKgM = Annotated[float, Strict(), _R["extra_mass_kg_m"]]
 TrackEccentricityM = Annotated[float, Strict(), _R["track_eccentricity_m"]]
 DeckWidthM = Annotated[float, Strict(), _R["deck_width_m"]]
 RailHeightM = Annotated[float, Strict(), _R["rail_height_above_shear_centre_m"]]
+ElasticModulusStdPa = Annotated[float, Strict(), STATE_STD_RANGES["elastic_modulus_std_pa"]]
+DampingRatioStd = Annotated[float, Strict(), STATE_STD_RANGES["damping_ratio_std"]]
+
+#: OpenAPI descriptions of the std fields (SI units).
+_STD_DESC = {
+    "elastic_modulus_std_pa": "Standard deviation of the inspected E, Pa; E is modelled "
+    "Normal(mean=elastic_modulus_pa, std) for every passage.",
+    "damping_ratio_std": "Standard deviation of the inspected damping ratio, 1; the damping "
+    "ratio is modelled with mean damping_ratio and this std for every passage.",
+}
 
 
 def _limit(name: str) -> Range:
@@ -190,8 +248,35 @@ class BridgeCreate(_Section):
     span_m: SpanM = Field(description="Span, m.")
     elastic_modulus_pa: ElasticModulusPa = Field(description="Concrete E, Pa.")
     damping_ratio: DampingRatio = Field(description="Structural damping ratio, 1.")
+    elastic_modulus_std_pa: ElasticModulusStdPa | None = Field(
+        None,
+        validate_default=True,
+        description=_STD_DESC["elastic_modulus_std_pa"] + " In (0, 1e11] and below 0.5 * "
+        "elastic_modulus_pa; omitted or null: 0.08 * elastic_modulus_pa (paper Table 3).",
+    )
+    damping_ratio_std: DampingRatioStd | None = Field(
+        None,
+        validate_default=True,
+        description=_STD_DESC["damping_ratio_std"] + " In (0, 0.05] and below 0.5 * "
+        "damping_ratio; omitted or null: 0.15 * damping_ratio (paper Table 3).",
+    )
     limits: BridgeLimits = Field(default_factory=BridgeLimits)
     limit_basis: LimitBasisPatch | None = None
+
+    @field_validator("elastic_modulus_std_pa", "damping_ratio_std")
+    @classmethod
+    def _std_below_half_the_mean(cls, value: float | None, info: ValidationInfo) -> float | None:
+        """Fill an omitted std from the paper's coefficient of variation; check the bound."""
+        assert info.field_name is not None
+        mean_name, cov = STATE_STD_OF[info.field_name]
+        mean = info.data.get(mean_name)
+        if mean is None:  # the mean itself was invalid and is reported on its own
+            return value
+        std = cov * mean if value is None else value
+        message = state_std_error(info.field_name, std, mean)
+        if message is not None:
+            raise PydanticCustomError("std_out_of_range", message)
+        return std
 
     model_config = with_examples(
         {
@@ -200,6 +285,8 @@ class BridgeCreate(_Section):
             "span_m": 24.0,
             "elastic_modulus_pa": 3.45e10,
             "damping_ratio": 0.02,
+            "elastic_modulus_std_pa": 2.76e9,
+            "damping_ratio_std": 0.003,
             "area_m2": 8.7,
             "inertia_vertical_m4": 7.1,
             "deck_width_m": 12.6,
@@ -209,14 +296,26 @@ class BridgeCreate(_Section):
 
 
 class BridgeUpdate(StrictModel):
-    """Inspection update (admin): any of name, E, damping, section properties, limits, bases.
+    """Inspection update (admin): any of name, E, damping and their standard deviations,
+    section properties, limits, bases.
 
-    Omitted or null fields keep their value.
+    Omitted or null fields keep their value. A stored std kept while its mean changes must
+    still lie below 0.5 * the new mean, else the update is 422 (send the std too).
     """
 
     name: str | None = Field(None, min_length=1, max_length=200)
     elastic_modulus_pa: ElasticModulusPa | None = Field(None, description="Pa.")
     damping_ratio: DampingRatio | None = Field(None, description="1.")
+    elastic_modulus_std_pa: ElasticModulusStdPa | None = Field(
+        None,
+        description=_STD_DESC["elastic_modulus_std_pa"] + " In (0, 1e11] and below 0.5 * "
+        "the resulting elastic_modulus_pa.",
+    )
+    damping_ratio_std: DampingRatioStd | None = Field(
+        None,
+        description=_STD_DESC["damping_ratio_std"] + " In (0, 0.05] and below 0.5 * the "
+        "resulting damping_ratio.",
+    )
     poisson_ratio: PoissonRatio | None = None
     area_m2: AreaM2 | None = None
     inertia_vertical_m4: InertiaVerticalM4 | None = None
@@ -232,6 +331,7 @@ class BridgeUpdate(StrictModel):
 
     model_config = with_examples(
         {"elastic_modulus_pa": 3.3e10, "damping_ratio": 0.022},
+        {"elastic_modulus_pa": 3.3e10, "elastic_modulus_std_pa": 1.5e9},
         {
             "limits": {"wheel_unloading_rate": 0.55},
             "limit_basis": {"wheel_unloading_rate": "operator rule R-12: dP/P <= 0.55"},
@@ -258,6 +358,8 @@ class BridgeOut(BaseModel):
     span_m: float
     elastic_modulus_pa: float
     damping_ratio: float
+    elastic_modulus_std_pa: float = Field(description=_STD_DESC["elastic_modulus_std_pa"])
+    damping_ratio_std: float = Field(description=_STD_DESC["damping_ratio_std"])
     poisson_ratio: float
     area_m2: float
     inertia_vertical_m4: float
@@ -289,4 +391,6 @@ DEFAULT_BRIDGE = BridgeCreate(
     span_m=23.1,
     elastic_modulus_pa=3.45e10,
     damping_ratio=0.02,
+    elastic_modulus_std_pa=2.76e9,  # 0.08 * 3.45e10 (paper Table 3)
+    damping_ratio_std=0.003,  # 0.15 * 0.02
 )

@@ -1,4 +1,5 @@
-"""Bridge records: default bridge, cache, create, inspection updates, simcore bridge config."""
+"""Bridge records: default bridge, cache, create, inspection updates (values and their
+standard deviations), simcore bridge config."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.errors import Conflict, NotFound
+from app.errors import Conflict, InvalidInput, NotFound
 from app.limits import LIMIT_NAMES, admin_basis, code_basis, resolve_bases
 from app.orm import BridgeRow, utcnow
 from app.runtime import Runtime
@@ -17,14 +18,17 @@ from app.schemas.bridges import (
     BRIDGE_RANGES,
     DEFAULT_BRIDGE,
     SECTION_DEFAULTS,
+    STATE_STD_OF,
+    STATE_STD_RANGES,
     BridgeCreate,
     BridgeOut,
     BridgeUpdate,
     LimitsOut,
+    state_std_error,
 )
 
 #: Properties an inspection update may change besides name, limits and bases.
-_UPDATABLE = ("elastic_modulus_pa", "damping_ratio", *SECTION_DEFAULTS)
+_UPDATABLE = ("elastic_modulus_pa", "damping_ratio", *STATE_STD_RANGES, *SECTION_DEFAULTS)
 
 
 def to_out(row: BridgeRow) -> BridgeOut:
@@ -34,6 +38,7 @@ def to_out(row: BridgeRow) -> BridgeOut:
         id=row.id,
         name=row.name,
         **{name: getattr(row, name) for name in BRIDGE_RANGES},
+        **{name: getattr(row, name) for name in STATE_STD_RANGES},
         limits=limits,
         limit_basis=resolve_bases(limits.model_dump(), row.limit_basis or {}),
         active_model_version=row.active_model_version,
@@ -46,7 +51,8 @@ def simcore_bridge_config(bridge: BridgeOut) -> dict[str, float]:
 
     Every ``simcore.config.BridgeConfig`` property the service stores (span, E, damping and
     the cross-section and mass properties, SI units); ``n_elements`` is a discretisation
-    choice and is left to simcore's default.
+    choice and is left to simcore's default. The standard deviations of E and damping are not
+    simcore properties and are left out.
     """
     return {name: float(getattr(bridge, name)) for name in BRIDGE_RANGES}
 
@@ -93,6 +99,7 @@ def _new_row(data: BridgeCreate) -> BridgeRow:
         id=data.id,
         name=data.name,
         **{name: getattr(data, name) for name in BRIDGE_RANGES},
+        **{name: getattr(data, name) for name in STATE_STD_RANGES},
         limits=limits,
         limit_basis=_record_bases({}, limits, LIMIT_NAMES, given, now.date()),
         created_at=now,
@@ -118,21 +125,54 @@ def create(session: Session, rt: Runtime, data: BridgeCreate) -> BridgeOut:
     return out
 
 
+def _check_stds(row: BridgeRow, values: Mapping[str, Any]) -> None:
+    """Every std or mean that ``values`` changes leaves a valid std (below 0.5 * its mean).
+
+    A pair the update does not touch is not checked (a stored record is kept as stored).
+
+    Raises
+    ------
+    InvalidInput
+        A std sent in ``values`` is too large for its mean, or a stored std kept while its
+        mean changes would be (the detail asks to send the std too).
+    """
+    for name, (mean_name, _cov) in STATE_STD_OF.items():
+        if name not in values and mean_name not in values:
+            continue
+        std = values.get(name, getattr(row, name))
+        mean = values.get(mean_name, getattr(row, mean_name))
+        message = state_std_error(name, std, mean)
+        if message is None:
+            continue
+        if name in values:
+            raise InvalidInput(f"{name}: {message}")
+        raise InvalidInput(
+            f"{name}: the stored value {std:.6g} is not valid for the new {mean_name} "
+            f"({message}); send {name} too"
+        )
+
+
 def update(session: Session, rt: Runtime, bridge_id: str, data: BridgeUpdate) -> BridgeOut:
-    """Apply an inspection update (name, E, damping, section properties, limits, bases).
+    """Apply an inspection update (name, E, damping and their standard deviations, section
+    properties, limits, bases).
+
+    A std the update does not send keeps its stored value, also when its mean changes.
 
     Raises
     ------
     NotFound
         Unknown bridge id.
+    InvalidInput
+        A resulting std is not below 0.5 * its resulting mean (nothing is changed).
     """
     row = session.get(BridgeRow, bridge_id)
     if row is None:
         raise NotFound(f"bridge {bridge_id!r} not found")
+    values: dict[str, Any] = data.model_dump(include=set(_UPDATABLE), exclude_none=True)
+    _check_stds(row, values)
     now = utcnow()
     if data.name is not None:
         row.name = data.name
-    values: dict[str, Any] = data.model_dump(include=set(_UPDATABLE), exclude_none=True)
     for name, value in values.items():
         setattr(row, name, value)
     patch = data.limits.model_dump(exclude_none=True) if data.limits else {}

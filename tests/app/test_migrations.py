@@ -1,5 +1,5 @@
 """Alembic: real SQLite databases of older revisions upgrade to head (bridge section, limit
-bases, job gate results) and downgrade again."""
+bases, job gate results, std of the inspected E and damping) and downgrade again."""
 
 from __future__ import annotations
 
@@ -117,3 +117,49 @@ def test_upgrade_0002_to_0003_keeps_jobs_and_downgrade_fails_rejected_ones(
         status, error = db.execute("SELECT status, error FROM jobs").fetchone()
     assert "gate" not in columns
     assert (status, error) == ("failed", "rejected by the activation gate")
+
+
+def test_upgrade_0003_to_0004_gives_existing_bridges_the_paper_stds_and_downgrade_drops_them(
+    tmp_path: Path, make_settings: Callable[..., Settings]
+) -> None:
+    path = tmp_path / "old.db"
+    url = f"sqlite:///{path}"
+    command.upgrade(_alembic(url), "0003")
+    with sqlite3.connect(path) as db:
+        for bridge_id, modulus, damping in (("paper-23m", 3.45e10, 0.02), ("b1", 3.3e10, 0.021)):
+            db.execute("INSERT INTO bridges (id, name, span_m, elastic_modulus_pa, "
+                       "damping_ratio, limits, created_at, updated_at) VALUES (?, ?, 23.1, ?, "
+                       "?, ?, '2026-12-01 00:00:00', '2026-12-01 00:00:00')",
+                       (bridge_id, bridge_id, modulus, damping, json.dumps(LIMITS)))
+        db.execute("INSERT INTO models VALUES ('b1', '7', '/nowhere', 'x', '{}', "
+                   "'2026-12-01 00:00:00.000000')")  # a row referencing bridges
+    command.upgrade(_alembic(url), "0004")
+
+    with sqlite3.connect(path) as db:
+        columns = {row[1]: row for row in db.execute("PRAGMA table_info(bridges)")}
+        stored = dict(db.execute("SELECT id, elastic_modulus_std_pa FROM bridges").fetchall())
+    for name in ("elastic_modulus_std_pa", "damping_ratio_std"):
+        assert columns[name][2] == "FLOAT" and columns[name][3] == 1, "NOT NULL"
+    assert stored == {"paper-23m": 2.76e9, "b1": 2.64e9}, "0.08 * 3.45e10, 0.08 * 3.3e10"
+    with TestClient(create_app(make_settings(database_url=url))) as client:
+        paper = client.get("/v1/bridges/paper-23m").json()
+        b1 = client.get("/v1/bridges/b1").json()
+        # 0.08 * 3.45e10 = 2.76e9, 0.15 * 0.02 = 0.003; 0.08 * 3.3e10 = 2.64e9,
+        # 0.15 * 0.021 = 0.00315
+        assert (paper["elastic_modulus_std_pa"], paper["damping_ratio_std"]) == (2.76e9, 0.003)
+        assert (b1["elastic_modulus_std_pa"], b1["damping_ratio_std"]) == (2.64e9, 0.00315)
+        resp = client.patch("/v1/bridges/b1", json={"elastic_modulus_pa": 3.0e10},
+                            headers=ADMIN)
+        assert resp.status_code == 200, resp.text
+        assert resp.json()["elastic_modulus_std_pa"] == 2.64e9, "the migrated std is kept"
+
+    command.downgrade(_alembic(url), "0003")
+    with sqlite3.connect(path) as db:
+        names = {row[1] for row in db.execute("PRAGMA table_info(bridges)")}
+        rows = db.execute("SELECT id, elastic_modulus_pa, damping_ratio FROM bridges "
+                          "ORDER BY id").fetchall()
+        models = db.execute("SELECT version FROM models WHERE bridge_id = 'b1'").fetchall()
+    assert not names & {"elastic_modulus_std_pa", "damping_ratio_std"}
+    assert "area_m2" in names and "limit_basis" in names, "0002's columns stay"
+    assert rows == [("b1", 3.0e10, 0.021), ("paper-23m", 3.45e10, 0.02)]
+    assert models == [("7",)], "rows referencing bridges are kept"

@@ -1,4 +1,5 @@
-"""Bridges: default bridge, create and update (admin), section properties, limits and bases."""
+"""Bridges: default bridge, create and update (admin), the standard deviations of the inspected
+E and damping, section properties, limits and bases."""
 
 from __future__ import annotations
 
@@ -47,6 +48,8 @@ def test_default_bridge(client: TestClient) -> None:
     }
     assert {k: bridge[k] for k in SECTION} == SECTION, "the paper's section (simcore defaults)"
     assert bridge["limit_basis"] == CODE_BASIS
+    # paper Table 3 coefficients of variation: 0.08 * 3.45e10 = 2.76e9, 0.15 * 0.02 = 0.003
+    assert (bridge["elastic_modulus_std_pa"], bridge["damping_ratio_std"]) == (2.76e9, 0.003)
 
 
 def test_create_and_conflict(client: TestClient) -> None:
@@ -236,3 +239,164 @@ def test_inspection_update_feeds_passages(client: TestClient) -> None:
     resp = client.patch("/v1/bridges/paper-23m", json={"damping_ratio": 2}, headers=ADMIN)
     assert resp.status_code == 422
     assert resp.json()["detail"] == "damping_ratio: Input should be in [0, 0.2)"
+
+
+def test_create_without_std_gets_the_paper_coefficients_of_variation(client: TestClient) -> None:
+    new = {**NEW, "id": "girder-33", "elastic_modulus_pa": 3.3e10, "damping_ratio": 0.021}
+    resp = client.post("/v1/bridges", json=new, headers=ADMIN)
+    assert resp.status_code == 201, resp.text
+    # 0.08 * 3.3e10 = 2.64e9 Pa; 0.15 * 0.021 = 0.00315
+    expected = {"elastic_modulus_std_pa": 2.64e9, "damping_ratio_std": 0.00315}
+    assert {k: resp.json()[k] for k in expected} == expected
+    stored = client.get("/v1/bridges/girder-33").json()
+    assert {k: stored[k] for k in expected} == expected
+    nulls = {**new, "id": "girder-33b", "elastic_modulus_std_pa": None, "damping_ratio_std": None}
+    resp = client.post("/v1/bridges", json=nulls, headers=ADMIN)
+    assert resp.status_code == 201, resp.text
+    assert {k: resp.json()[k] for k in expected} == expected, "null is omitted"
+    config = simcore_bridge_config(BridgeOut.model_validate(stored))
+    assert not set(expected) & set(config), "the stds are not simcore bridge properties"
+
+
+def test_create_with_std_keeps_the_values_sent(client: TestClient) -> None:
+    sent = {"elastic_modulus_std_pa": 1.5e9, "damping_ratio_std": 0.004}
+    resp = client.post("/v1/bridges", json={**NEW, **sent}, headers=ADMIN)
+    assert resp.status_code == 201, resp.text
+    assert {k: resp.json()[k] for k in sent} == sent
+    stored = client.get("/v1/bridges/girder-24m").json()
+    assert {k: stored[k] for k in sent} == sent
+    listed = {b["id"]: b for b in client.get("/v1/bridges").json()}["girder-24m"]
+    assert {k: listed[k] for k in sent} == sent
+    # upper ends: E 1e12 allows the whole range, 1e11 < 0.5 * 1e12 = 5e11
+    top = {**NEW, "id": "stiff", "elastic_modulus_pa": 1e12, "elastic_modulus_std_pa": 1e11,
+           "damping_ratio": 0.19, "damping_ratio_std": 0.05}
+    resp = client.post("/v1/bridges", json=top, headers=ADMIN)
+    assert resp.status_code == 201, resp.text
+    assert (resp.json()["elastic_modulus_std_pa"], resp.json()["damping_ratio_std"]) == (
+        1e11, 0.05)
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("elastic_modulus_std_pa", 0, "Input should be in (0, 1e+11]"),
+    ("elastic_modulus_std_pa", -1e9, "Input should be in (0, 1e+11]"),
+    ("elastic_modulus_std_pa", 1.5e11, "Input should be in (0, 1e+11]"),
+    ("damping_ratio_std", 0, "Input should be in (0, 0.05]"),
+    ("damping_ratio_std", 0.06, "Input should be in (0, 0.05]"),
+])
+def test_std_out_of_range_is_422_naming_field_and_range(
+    client: TestClient, field: str, value: float, message: str
+) -> None:
+    resp = client.post("/v1/bridges", json={**NEW, field: value}, headers=ADMIN)
+    assert resp.status_code == 422
+    assert resp.json()["detail"] == f"{field}: {message}"
+    assert resp.json()["fields"][0]["field"] == field
+    resp = client.patch("/v1/bridges/paper-23m", json={field: value}, headers=ADMIN)
+    assert resp.status_code == 422
+    assert resp.json()["detail"] == f"{field}: {message}"
+
+
+@pytest.mark.parametrize(("field", "mean_name", "mean", "std", "message"), [
+    # E 3.4e10: bound 0.5 * 3.4e10 = 1.7e10; a std equal to the bound is refused
+    ("elastic_modulus_std_pa", "elastic_modulus_pa", 3.4e10, 1.7e10,
+     "Input should be in (0, 1e+11] and below 0.5 * elastic_modulus_pa = 1.7e+10"),
+    ("elastic_modulus_std_pa", "elastic_modulus_pa", 3.4e10, 2.0e10,
+     "Input should be in (0, 1e+11] and below 0.5 * elastic_modulus_pa = 1.7e+10"),
+    # damping 0.02: bound 0.5 * 0.02 = 0.01
+    ("damping_ratio_std", "damping_ratio", 0.02, 0.01,
+     "Input should be in (0, 0.05] and below 0.5 * damping_ratio = 0.01"),
+    ("damping_ratio_std", "damping_ratio", 0.02, 0.03,
+     "Input should be in (0, 0.05] and below 0.5 * damping_ratio = 0.01"),
+])
+def test_std_not_below_half_the_mean_is_422(
+    client: TestClient, field: str, mean_name: str, mean: float, std: float, message: str
+) -> None:
+    message = f"{field}: {message}"
+    resp = client.post("/v1/bridges", json={**NEW, mean_name: mean, field: std}, headers=ADMIN)
+    assert resp.status_code == 422
+    assert resp.json()["detail"] == message
+    assert resp.json()["fields"][0]["field"] == field
+    resp = client.patch("/v1/bridges/paper-23m", json={mean_name: mean, field: std},
+                        headers=ADMIN)
+    assert resp.status_code == 422
+    assert resp.json() == {"error": "validation_error", "detail": message}
+    bridge = client.get("/v1/bridges/paper-23m").json()
+    assert (bridge["elastic_modulus_pa"], bridge["damping_ratio"]) == (3.45e10, 0.02), (
+        "a refused update changes nothing")
+
+
+def test_patch_std_is_checked_against_the_stored_mean(client: TestClient) -> None:
+    # paper-23m: E 3.45e10 -> bound 0.5 * 3.45e10 = 1.725e10; damping 0.02 -> 0.01
+    resp = client.patch("/v1/bridges/paper-23m", json={"elastic_modulus_std_pa": 1.8e10},
+                        headers=ADMIN)
+    assert resp.status_code == 422
+    assert resp.json()["detail"] == (
+        "elastic_modulus_std_pa: Input should be in (0, 1e+11] and below 0.5 * "
+        "elastic_modulus_pa = 1.725e+10")
+    resp = client.patch("/v1/bridges/paper-23m",
+                        json={"elastic_modulus_std_pa": 1.7e10, "damping_ratio_std": 0.0099},
+                        headers=ADMIN)
+    assert resp.status_code == 200, resp.text
+    assert (resp.json()["elastic_modulus_std_pa"], resp.json()["damping_ratio_std"]) == (
+        1.7e10, 0.0099)
+    stored = client.get("/v1/bridges/paper-23m").json()
+    assert (stored["elastic_modulus_std_pa"], stored["damping_ratio_std"]) == (1.7e10, 0.0099)
+
+
+def test_patch_mean_keeps_the_stored_std(client: TestClient) -> None:
+    resp = client.patch("/v1/bridges/paper-23m",
+                        json={"elastic_modulus_pa": 3.0e10, "damping_ratio": 0.025},
+                        headers=ADMIN)
+    assert resp.status_code == 200, resp.text
+    body = resp.json()
+    # kept: 2.76e9 and 0.003, not 0.08 * 3.0e10 = 2.4e9 and 0.15 * 0.025 = 0.00375
+    assert (body["elastic_modulus_pa"], body["elastic_modulus_std_pa"]) == (3.0e10, 2.76e9)
+    assert (body["damping_ratio"], body["damping_ratio_std"]) == (0.025, 0.003)
+    stored = client.get("/v1/bridges/paper-23m").json()
+    assert (stored["elastic_modulus_std_pa"], stored["damping_ratio_std"]) == (2.76e9, 0.003)
+
+
+def test_patch_mean_below_twice_the_kept_std_asks_for_the_std(client: TestClient) -> None:
+    # stored std 2.76e9; new E 5e9 -> bound 0.5 * 5e9 = 2.5e9 < 2.76e9
+    resp = client.patch("/v1/bridges/paper-23m", json={"elastic_modulus_pa": 5e9},
+                        headers=ADMIN)
+    assert resp.status_code == 422
+    assert resp.json()["detail"] == (
+        "elastic_modulus_std_pa: the stored value 2.76e+09 is not valid for the new "
+        "elastic_modulus_pa (Input should be in (0, 1e+11] and below 0.5 * elastic_modulus_pa "
+        "= 2.5e+09); send elastic_modulus_std_pa too")
+    # stored std 0.003; new damping 0.005 -> bound 0.5 * 0.005 = 0.0025 < 0.003
+    resp = client.patch("/v1/bridges/paper-23m", json={"damping_ratio": 0.005}, headers=ADMIN)
+    assert resp.status_code == 422
+    assert resp.json()["detail"] == (
+        "damping_ratio_std: the stored value 0.003 is not valid for the new damping_ratio "
+        "(Input should be in (0, 0.05] and below 0.5 * damping_ratio = 0.0025); send "
+        "damping_ratio_std too")
+    stored = client.get("/v1/bridges/paper-23m").json()
+    assert (stored["elastic_modulus_pa"], stored["damping_ratio"]) == (3.45e10, 0.02)
+    resp = client.patch("/v1/bridges/paper-23m",
+                        json={"elastic_modulus_pa": 5e9, "elastic_modulus_std_pa": 4e8,
+                              "damping_ratio": 0.005, "damping_ratio_std": 0.00075},
+                        headers=ADMIN)
+    assert resp.status_code == 200, resp.text
+    body = resp.json()
+    assert (body["elastic_modulus_pa"], body["elastic_modulus_std_pa"]) == (5e9, 4e8)
+    assert (body["damping_ratio"], body["damping_ratio_std"]) == (0.005, 0.00075)
+
+
+def test_zero_damping_has_no_valid_std(client: TestClient) -> None:
+    # default 0.15 * 0 = 0 is outside (0, 0.05] and not below 0.5 * 0 = 0
+    resp = client.post("/v1/bridges", json={**NEW, "damping_ratio": 0}, headers=ADMIN)
+    assert resp.status_code == 422
+    assert resp.json()["detail"] == (
+        "damping_ratio_std: Input should be in (0, 0.05] and below 0.5 * damping_ratio = 0")
+
+
+@pytest.mark.parametrize("value", ["2.76e9", True, [2.76e9]])
+def test_std_numbers_are_strict(client: TestClient, value: object) -> None:
+    for field in ("elastic_modulus_std_pa", "damping_ratio_std"):
+        resp = client.post("/v1/bridges", json={**NEW, field: value}, headers=ADMIN)
+        assert resp.status_code == 422, resp.text
+        assert resp.json()["fields"][0]["field"] == field
+        resp = client.patch("/v1/bridges/paper-23m", json={field: value}, headers=ADMIN)
+        assert resp.status_code == 422, resp.text
+        assert resp.json()["fields"][0]["field"] == field
