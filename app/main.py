@@ -15,7 +15,7 @@ from app.errors import install_error_handlers
 from app.jobs import JobRunner
 from app.limits_middleware import BodySizeLimit
 from app.memory import limit_arenas
-from app.routers import admin, bridges, exceedance, health, models, passages
+from app.routers import admin, bridges, exceedance, health, models, passages, reliability
 from app.runtime import Runtime
 from app.services import bridges as bridge_service
 from app.services import models as model_service
@@ -80,13 +80,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version="0.1.0",
         description=(app_doc or "")
         + " Predicts train-bridge responses with ONNX surrogates, checks code limits, "
-        "logs every passage durably and answers Monte-Carlo exceedance queries. "
+        "logs every passage durably, answers Monte-Carlo exceedance queries and reliability "
+        "analyses (FORM/SORM, importance sampling, subset simulation, EN 1990 targets). "
         'SI units, the unit in each field name. Errors: {"error", "detail"}.',
         lifespan=lifespan,
     )
     app.state.settings = settings
     install_error_handlers(app)
-    for module in (health, bridges, models, passages, exceedance, admin):
+    for module in (health, bridges, models, passages, exceedance, reliability, admin):
         app.include_router(module.router)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
     return app

@@ -68,7 +68,9 @@ class Marginal:
 
     ``loc, scale`` are ``m, s`` (normal), ``mu, sigma`` of the log (lognormal) or ``a, b``
     (uniform); ``low, high`` the truncation in the variable's unit; ``w_low, w_high`` the
-    truncation as normal scores of the base distribution.
+    truncation as normal scores of the base distribution; ``truncated_mass`` the base
+    probability outside ``[low, high]``, ``unphysical_mass`` the part of the requested
+    distribution the physical range cut off.
     """
 
     name: str
@@ -80,6 +82,7 @@ class Marginal:
     w_low: float
     w_high: float
     truncated_mass: float
+    unphysical_mass: float
     given: dict[str, float | str | None]
 
     def _score(self, x: np.ndarray) -> np.ndarray:
@@ -152,7 +155,7 @@ def make_marginal(name: str, dist: Dist, physical: Range) -> Marginal | float:
             raise InvalidInput(f"{where}: uniform [{dist.low:.6g}, {dist.high:.6g}] reaches "
                                f"outside the physically possible range {physical.text()}")
         return Marginal(name, "uniform", dist.low, dist.high, dist.low, dist.high,
-                        -math.inf, math.inf, 0.0, given)
+                        -math.inf, math.inf, 0.0, 0.0, given)
     if isinstance(dist, LogNormal):
         try:
             loc, scale = lognormal_parameters(dist.mean, dist.std)
@@ -170,21 +173,27 @@ def make_marginal(name: str, dist: Dist, physical: Range) -> Marginal | float:
         raise InvalidInput(f"{where}: the truncation bounds leave nothing inside the "
                            f"physically possible range {physical.text()}")
     base = Marginal(name, kind, loc, scale, -math.inf, math.inf, -math.inf, math.inf, 0.0,
-                    given)
+                    0.0, given)
     w_low = float(base._score(np.asarray(low))) if low > -math.inf else -math.inf
     w_high = float(base._score(np.asarray(high))) if high < math.inf else math.inf
     inside = float(special.ndtr(w_high) - special.ndtr(w_low))
     if not math.isfinite(inside) or inside <= 0.0:
         raise InvalidInput(f"{where}: the {dist.distribution} distribution has no probability "
                            f"inside the physically possible range {physical.text()}")
-    # mass cut off by the physical range alone (a truncated_normal's own bounds are wanted)
-    w_lo_phys = float(base._score(np.asarray(lo))) if lo > -math.inf else -math.inf
-    w_hi_phys = float(base._score(np.asarray(hi))) if hi < math.inf else math.inf
-    unphysical = float(special.ndtr(w_lo_phys) + special.ndtr(-w_hi_phys))
+    # share of the requested distribution (after its own truncation) that is unphysical
+    requested_low = dist.low if isinstance(dist, TruncatedNormal) else None
+    requested_high = dist.high if isinstance(dist, TruncatedNormal) else None
+    w_req_low = (float(base._score(np.asarray(requested_low))) if requested_low is not None
+                 else -math.inf)
+    w_req_high = (float(base._score(np.asarray(requested_high))) if requested_high is not None
+                  else math.inf)
+    requested = float(special.ndtr(w_req_high) - special.ndtr(w_req_low))
+    unphysical = max(0.0, 1.0 - inside / requested) if requested > 0 else 1.0
     if unphysical > MAX_UNPHYSICAL_MASS:
         raise InvalidInput(
             f"{where}: the {dist.distribution} distribution puts {unphysical:.2%} of its "
             f"probability outside the physically possible range {physical.text()} (at most "
             f"{MAX_UNPHYSICAL_MASS:.0%} is cut off); choose one that stays inside it"
         )
-    return Marginal(name, kind, loc, scale, low, high, w_low, w_high, 1.0 - inside, given)
+    return Marginal(name, kind, loc, scale, low, high, w_low, w_high, 1.0 - inside,
+                    unphysical, given)

@@ -81,6 +81,14 @@ TABLE3: dict[str, Normal | TruncatedNormal | Uniform | LogNormal | Fixed] = {
     "speed_kmh": Normal(distribution="normal", mean=300.0, std=5.0),
 }
 
+#: Where the default input distributions come from (``docs/reliability.md``).
+Preset = Literal["bridge", "paper_table3"]
+PRESET_DESCRIPTION = (
+    "'bridge' (default): E and damping Normal(the bridge's inspected value, its std), speed "
+    "Normal(300, 5) km/h and car-body mass Uniform(40, 48) t (the paper's train); "
+    "'paper_table3': the paper's Table 3 for all four."
+)
+
 DEFAULT_QUANTILES = (0.001, 0.01, 0.05, 0.5, 0.95, 0.99, 0.999, 0.999999)
 
 
@@ -92,8 +100,9 @@ class ExceedanceIn(StrictModel):
     limit: float | None = Field(
         None, gt=0, le=1e6, description="Override of the bridge's limit, in the response's unit."
     )
+    preset: Preset = Field("bridge", description=PRESET_DESCRIPTION)
     variables: dict[FeatureName, Distribution] = Field(
-        default_factory=dict, description="Per-feature override of the paper's Table 3."
+        default_factory=dict, description="Per-feature override of the preset's distribution."
     )
     n_samples: int = Field(1_000_000, ge=1000, le=50_000_000, description="Capped by settings.")
     include_irregularity_scatter: bool = Field(
@@ -183,6 +192,7 @@ class ExceedanceOut(BaseModel):
     )
     warnings: list[str]
     distributions: dict[str, dict[str, float | str | None]]
+    preset: str
     seed: int | None
     elapsed_s: float
     model_id: str

@@ -8,20 +8,13 @@ from pydantic import BaseModel, Field, model_validator
 
 from app.schemas.bridges import BRIDGE_ID_PATTERN, DEFAULT_BRIDGE_ID
 from app.schemas.common import StrictModel, with_examples
-from app.schemas.exceedance import Distribution
+from app.schemas.exceedance import PRESET_DESCRIPTION, Distribution, Preset
 from app.vocab import FeatureName, OutputName
 
-#: Where the default input distributions come from.
-Preset = Literal["bridge", "paper_table3"]
 Method = Literal[
     "auto", "crude_monte_carlo", "form", "sorm", "importance_sampling", "subset_simulation"
 ]
-
-_PRESET = (
-    "'bridge' (default): E and damping Normal(the bridge's inspected value, its std), speed "
-    "Normal(300, 5) km/h and car-body mass Uniform(40, 48) t (the paper's train); "
-    "'paper_table3': the paper's Table 3 for all four."
-)
+_PRESET = PRESET_DESCRIPTION
 _VARIABLES = "Per-feature override of the preset's distribution (SI units, speed km/h)."
 
 

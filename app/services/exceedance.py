@@ -20,10 +20,11 @@ surrogate's own error; the :math:`z_i` of a chunk are drawn from the request's g
 after its inputs. Without it, :math:`y_i` is the expected response over irregularity samples
 (the paper's approach).
 
-Every sampled input must be physically possible (the passage ranges of
-``app.schemas.passages.PASSAGE_RANGES``); a distribution that produces anything else (a
-non-positive speed, a lognormal whose samples underflow to 0, ...) is refused with 422, and so
-is a query where the model gives non-finite predictions.
+The inputs are the query's distributions over the bridge's inspected state (preset
+``bridge``: E and damping from the bridge record) or the paper's Table 3 (``paper_table3``),
+physically checked and truncated as in ``app.reliability.marginals`` (a negative speed, a
+damping ratio above 0.5, ... is refused with 422). A query where the model gives non-finite
+predictions is refused too: a sample that is not finite is an error, never an exceedance.
 """
 
 from __future__ import annotations
@@ -39,100 +40,20 @@ from scipy import special
 
 from app.errors import InvalidInput
 from app.evaluation import limit_for, output_unit
+from app.reliability import methods
 from app.runtime import Runtime
-from app.schemas.common import Range
-from app.schemas.exceedance import (
-    TABLE3,
-    ExceedanceIn,
-    ExceedanceOut,
-    Fixed,
-    Histogram,
-    Interval,
-    LogNormal,
-    Normal,
-    TruncatedNormal,
-    Uniform,
-)
-from app.schemas.passages import PASSAGE_RANGES
+from app.schemas.exceedance import ExceedanceIn, ExceedanceOut, Histogram, Interval
+from app.services.reliability import build_inputs
 from app.surrogate import Surrogate
-
-Dist = Normal | TruncatedNormal | Uniform | LogNormal | Fixed
 
 #: Chunks evaluated at once by onnxruntime (each run single-threaded): one per core, at most 4.
 INFERENCE_THREADS = min(4, os.cpu_count() or 1)
 
 
-def lognormal_parameters(dist: LogNormal) -> tuple[float, float]:
-    r"""``(mu, sigma)`` of the log of a lognormal given by its own mean and std.
-
-    :math:`\sigma^2 = \ln(1 + (s/m)^2)`, :math:`\mu = \ln m - \sigma^2/2`, computed without
-    overflow for a tiny mean.
-
-    Raises
-    ------
-    InvalidInput
-        If the parameters are not finite.
-    """
-    ratio = dist.std / dist.mean
-    if ratio > 1e150:
-        sigma2 = 2.0 * math.log(ratio) + math.log1p(ratio**-2)
-    else:
-        sigma2 = math.log1p(ratio**2)
-    mu = math.log(dist.mean) - 0.5 * sigma2
-    if not (math.isfinite(mu) and math.isfinite(sigma2)):
-        raise InvalidInput("lognormal: mean and std give no finite log-normal parameters")
-    return mu, math.sqrt(sigma2)
-
-
-def sample(dist: Dist, n: int, rng: np.random.Generator) -> np.ndarray:
-    """``n`` float64 draws of ``dist``."""
-    if isinstance(dist, Normal):
-        return rng.normal(dist.mean, dist.std, n)
-    if isinstance(dist, TruncatedNormal):
-        a = special.ndtr((dist.low - dist.mean) / dist.std) if dist.low is not None else 0.0
-        b = special.ndtr((dist.high - dist.mean) / dist.std) if dist.high is not None else 1.0
-        u = rng.uniform(a, b, n)
-        return np.clip(
-            dist.mean + dist.std * special.ndtri(u),
-            dist.low if dist.low is not None else -np.inf,
-            dist.high if dist.high is not None else np.inf,
-        )
-    if isinstance(dist, Uniform):
-        return rng.uniform(dist.low, dist.high, n)
-    if isinstance(dist, LogNormal):
-        mu, sigma = lognormal_parameters(dist)
-        return rng.lognormal(mu, sigma, n)
-    return np.full(n, dist.value)
-
-
-def _check_possible(name: str, dist: Dist, values: np.ndarray, allowed: Range) -> None:
-    """Refuse samples outside the physically possible range (NaN included)."""
-    low = values > allowed.low if allowed.low_open else values >= allowed.low
-    high = values < allowed.high if allowed.high_open else values <= allowed.high
-    bad = ~(low & high)
-    if bad.any():
-        example = float(values[np.argmax(bad)])
-        raise InvalidInput(
-            f"variables.{name}: the {dist.distribution} distribution gives samples outside the "
-            f"physically possible range {allowed.text()} (e.g. {example:.6g}); choose one that "
-            "stays inside it"
-        )
-
-
 def clopper_pearson(k: int, n: int, level: float = 0.95) -> Interval:
     """Exact binomial interval; one-sided upper bound when ``k == 0``."""
-    alpha = 1.0 - level
-    if k == 0:
-        return Interval(
-            low=0.0,
-            high=float(1.0 - alpha ** (1.0 / n)),
-            level=level,
-            method="clopper-pearson",
-            one_sided=True,
-        )
-    low = float(special.betaincinv(k, n - k + 1, alpha / 2))
-    high = 1.0 if k == n else float(special.betaincinv(k + 1, n - k, 1 - alpha / 2))
-    return Interval(low=low, high=high, level=level, method="clopper-pearson", one_sided=False)
+    low, high = methods.clopper_pearson(k, n, level)
+    return Interval(low=low, high=high, level=level, method="clopper-pearson", one_sided=k == 0)
 
 
 def _statement(k: int, n: int, p: float, ci: Interval, response: str, limit: float) -> str:
@@ -192,21 +113,10 @@ def compute(rt: Runtime, req: ExceedanceIn) -> ExceedanceOut:
             f"response: {req.response!r} is not predicted by model {model.model_id}; "
             f"available: {list(model.outputs)}"
         )
-    names = [f.name for f in model.features]
-    extra = sorted(set(req.variables) - set(names))
-    if extra:
-        raise InvalidInput(f"variables: model {model.model_id} takes no {extra}; takes {names}")
     limit = req.limit if req.limit is not None else limit_for(req.response, bridge)
     if limit is None:
         raise InvalidInput(f"limit: bridge has no limit for {req.response!r}; give one")
-    given: dict[str, Dist] = {str(k): v for k, v in req.variables.items()}
-    dists = {name: given.get(name, TABLE3[name]) for name in names}
-    for name, dist in dists.items():
-        if isinstance(dist, LogNormal):
-            try:
-                lognormal_parameters(dist)
-            except InvalidInput as exc:
-                raise InvalidInput(f"variables.{name}.{exc.detail}") from None
+    inputs, dists = build_inputs(model, bridge, req.preset, req.variables, scatter=False)
     rng = np.random.default_rng(req.seed)
     col = model.outputs.index(req.response)
     scatter = req.include_irregularity_scatter
@@ -223,16 +133,10 @@ def compute(rt: Runtime, req: ExceedanceIn) -> ExceedanceOut:
         pending: deque[tuple[slice, Future[tuple[np.ndarray, float]]]] = deque()
         for s in range(0, req.n_samples, chunk):
             m = min(chunk, req.n_samples - s)
-            # one contiguous row per variable; the helper thread transposes it for onnxruntime
-            x = np.empty((len(names), m), dtype=np.float64)
-            off_domain = np.zeros(m, dtype=bool)
-            for j, name in enumerate(names):
-                x[j] = sample(dists[name], m, rng)
-                _check_possible(name, dists[name], x[j], PASSAGE_RANGES[name])
-                off_domain |= x[j] < lo[j]
-                off_domain |= x[j] > hi[j]
+            x = inputs.feature_matrix(rng.standard_normal((m, len(inputs.marginals))))
+            off_domain = np.any((x < lo) | (x > hi), axis=1)
             z = rng.standard_normal(m) if scatter else None
-            pending.append((slice(s, s + m), pool.submit(_run_chunk, model, x.T, col, z)))
+            pending.append((slice(s, s + m), pool.submit(_run_chunk, model, x, col, z)))
             n_outside += int(np.count_nonzero(off_domain))
             if len(pending) > INFERENCE_THREADS:
                 rows, future = pending.popleft()
@@ -284,6 +188,7 @@ def compute(rt: Runtime, req: ExceedanceIn) -> ExceedanceOut:
         surrogate_log_std=model.card.output(req.response).surrogate_log_std,
         warnings=warnings,
         distributions={name: d.model_dump() for name, d in dists.items()},
+        preset=req.preset,
         seed=req.seed,
         elapsed_s=time.perf_counter() - start,
         model_id=model.model_id,

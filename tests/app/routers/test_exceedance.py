@@ -84,20 +84,25 @@ def test_caps_and_bad_distributions(client: TestClient) -> None:
 
 def test_distributions_giving_impossible_inputs_are_422(client: TestClient) -> None:
     cases = [
+        # median exp(mu) = 1e-400: every sample underflows to 0 km/h
         ({"speed_kmh": {"distribution": "lognormal", "mean": 1e-200, "std": 1.0}},
-         "variables.speed_kmh: the lognormal distribution gives samples outside the physically "
-         "possible range (0, 600] (e.g. 0); choose one that stays inside it"),
+         "variables.speed_kmh: the lognormal distribution puts 100.00% of its probability "
+         "outside the physically possible range (0, 600]"),
+        ({"speed_kmh": {"distribution": "lognormal", "mean": 5e-324, "std": 1.0}},
+         "variables.speed_kmh.lognormal: mean and std give no finite log-normal parameters"),
+        # P(damping <= 0) = Phi(-0.02 / 0.02) = 15.87 %
         ({"damping_ratio": {"distribution": "normal", "mean": 0.02, "std": 0.02}},
-         "variables.damping_ratio: the normal distribution gives samples outside the "
-         "physically possible range (0, 0.5)"),
+         "variables.damping_ratio: the normal distribution puts 15.87% of its probability "
+         "outside the physically possible range (0, 0.5) (at most 1% is cut off)"),
         ({"damping_ratio": {"distribution": "uniform", "low": 0.4, "high": 0.6}},
-         "variables.damping_ratio: the uniform distribution gives samples outside the "
-         "physically possible range (0, 0.5)"),
+         "variables.damping_ratio: uniform [0.4, 0.6] reaches outside the physically "
+         "possible range (0, 0.5)"),
         ({"speed_kmh": {"distribution": "fixed", "value": 0}},
-         "variables.speed_kmh: the fixed distribution gives samples outside the physically "
-         "possible range (0, 600] (e.g. 0)"),
+         "variables.speed_kmh: value 0 is outside the physically possible range (0, 600]"),
+        ({"speed_kmh": {"distribution": "fixed", "value": -300}},
+         "variables.speed_kmh: value -300 is outside the physically possible range (0, 600]"),
         ({"carbody_mass_kg": {"distribution": "normal", "mean": -1e13, "std": 1}},
-         "variables.carbody_mass_kg: the normal distribution gives samples outside the "
+         "variables.carbody_mass_kg: the normal distribution has no probability inside the "
          "physically possible range (0, 200000]"),
     ]
     for variables, detail in cases:
