@@ -42,6 +42,7 @@ paper-model: install
 	rm -f $(PAPER)/*-seed*.csv $(PAPER)/*-seed*.json $(PAPER)/worst-points.json
 	$(GEN) --plan envelope --n-samples 2000 --seed 1 --out $(PAPER)/envelope-n2000-seed1.csv
 	$(GEN) --plan table3 --n-samples 100 --seed 101 --out $(PAPER)/table3-n100-seed101.csv
+	$(GEN) --plan table3 --n-samples 600 --seed 301 --out $(PAPER)/table3-n600-seed301.csv
 	$(GEN) --plan envelope --n-samples 300 --seed 102 --out $(PAPER)/envelope-n300-seed102.csv
 	$(GEN) --plan scatter --n-samples 20 --seed 0 --out $(PAPER)/scatter-n20-seed0.csv
 	$(GEN) --plan points --points $(PAPER)/extended-points.json --n-samples 200 --seed 7 \

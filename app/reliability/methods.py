@@ -15,7 +15,7 @@ probability is :math:`P_f = P[g(U) \le 0]`. Every method returns an :class:`Esti
   :math:`\varphi(u)/\varphi(u - u^*) = e^{-u\cdot u^* + \beta^2/2}`, run until a target CoV.
 - :func:`subset_simulation`: Au and Beck (2001), intermediate probability ``p0 = 0.1``,
   conditional samples by a preconditioned Crank-Nicolson random walk (Cotter et al. 2013),
-  CoV with the chains' correlation.
+  CoV with the chains' correlation, summed over levels (the conservative bound).
 
 Sampling intervals are at 95 %: Clopper-Pearson for crude Monte Carlo, a lognormal
 approximation of the estimator for importance sampling and subset simulation.
@@ -326,8 +326,10 @@ def subset_simulation(
 ) -> Estimate:
     """Au-Beck subset simulation; stops when a level's threshold reaches 0 or at ``max_levels``.
 
-    The CoV is :math:`\\sqrt{\\sum_j \\delta_j^2}`, :math:`\\delta_j^2 = (1-p_j)/(N p_j)
-    (1+\\gamma_j)` (levels taken independent).
+    The CoV is Au and Beck's upper bound :math:`\\sum_j \\delta_j` (fully correlated levels),
+    :math:`\\delta_j^2 = (1-p_j)/(N p_j)(1+\\gamma_j)`: on the shipped surrogate the spread over
+    seeds is about that, while :math:`\\sqrt{\\sum_j \\delta_j^2}` (independent levels) is
+    2-3 times too small.
     """
     n_seeds = int(round(n_per_level * p0))
     steps = n_per_level // n_seeds
@@ -336,7 +338,7 @@ def subset_simulation(
     n_eval = n_per_level
     chain_g = values[None, :]  # level 0: independent samples, one "step" each
     probability = 1.0
-    cov2 = 0.0
+    cov_sum = 0.0
     notes: list[str] = []
     for level in range(max_levels + 1):
         order = np.argsort(values, kind="stable")
@@ -355,7 +357,7 @@ def subset_simulation(
             return Estimate("subset_simulation", 0.0, None, None, None, n_eval,
                             converged=False, notes=notes)
         probability *= p_level
-        cov2 += (1.0 - p_level) / (p_level * n_per_level) * (1.0 + gamma)
+        cov_sum += math.sqrt((1.0 - p_level) / (p_level * n_per_level) * (1.0 + gamma))
         if final:
             if not reached:
                 notes.append(f"subset simulation stopped at {max_levels} levels; the last "
@@ -377,6 +379,6 @@ def subset_simulation(
         u = np.concatenate(states)
         values = np.concatenate(states_g)
         chain_g = np.asarray(states_g)
-    cov = math.sqrt(cov2)
+    cov = cov_sum
     return Estimate("subset_simulation", probability, cov, lognormal_interval(probability, cov),
                     "lognormal", n_eval, converged=True, notes=notes)
