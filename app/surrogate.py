@@ -11,19 +11,31 @@ float64 ``[N, k]`` tensors in card output order:
   lognormal, :math:`\\ln y \\sim N(\\mu, \\sigma^2)`, with
   :math:`\\sigma = \\sqrt{\\sigma_a^2 + \\sigma_e^2}` including the surrogate's own error;
 - ``log_scale_passage`` :math:`\\sigma_a`: the irregularity scatter of one passage alone.
+
+Sampling-heavy queries (exceedance, reliability, sensitivity) run :meth:`Surrogate.predict_bulk`:
+the same graph in single precision (initializers and tensor types converted at load time,
+2-3x faster in onnxruntime, whose float64 ``Tanh`` is scalar), only the outputs asked for, in
+chunks over a few threads. At load it must agree with the float64 graph within
+:data:`BULK_TOLERANCE` on the log scale over the validated box, else bulk queries use float64.
 """
 
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
+import logging
 import math
+import os
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import onnx
 import onnxruntime as ort
 from jsonschema import Draft202012Validator
 from jsonschema.exceptions import best_match
@@ -36,6 +48,14 @@ CARD_SCHEMA_VERSION = 2
 CARD_SCHEMA_FILE = Path(__file__).with_name("model_card.schema.json")
 #: Longest error message taken over from jsonschema (it quotes the offending value).
 _MAX_MESSAGE = 300
+#: Largest difference (log scale, 1) allowed between the float32 bulk graph and the model.
+BULK_TOLERANCE = 1e-4
+#: Rows per onnxruntime run of a bulk prediction, and the threads running them.
+BULK_CHUNK_ROWS = 65_536
+BULK_THREADS = min(4, os.cpu_count() or 1)
+_BULK_POOL = ThreadPoolExecutor(max_workers=BULK_THREADS, thread_name_prefix="bulk-onnx")
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -332,6 +352,25 @@ def read_card(model_dir: Path) -> Card:
     return parse_card(data, str(path))
 
 
+def single_precision(model_bytes: bytes) -> bytes:
+    """The ONNX graph with every float64 initializer, tensor type and cast made float32."""
+    model = onnx.load_from_string(model_bytes)
+    double, single = onnx.TensorProto.DOUBLE, onnx.TensorProto.FLOAT
+    for init in model.graph.initializer:
+        if init.data_type == double:
+            array = onnx.numpy_helper.to_array(init).astype(np.float32)
+            init.CopyFrom(onnx.numpy_helper.from_array(array, init.name))
+    graph = model.graph
+    for info in itertools.chain(graph.input, graph.output, graph.value_info):
+        if info.type.tensor_type.elem_type == double:
+            info.type.tensor_type.elem_type = single
+    for node in graph.node:
+        for attr in node.attribute:
+            if node.op_type == "Cast" and attr.name == "to" and attr.i == double:
+                attr.i = single
+    return model.SerializeToString()
+
+
 @dataclass(frozen=True)
 class Prediction:
     """The graph's four outputs, each ``(n, k)`` in card output order.
@@ -396,6 +435,7 @@ class Surrogate:
             raise InvalidModel(f"{onnx_path}: onnxruntime cannot load it ({exc})") from exc
         self._check_signature(onnx_path)
         self.warm()
+        self._bulk = self._single_precision_session(data, opts)
 
     @property
     def model_id(self) -> str:
@@ -451,6 +491,57 @@ class Surrogate:
             raise InvalidModel(f"{self.model_dir}: warm-up gave a negative log scale")
         if np.any(pred.expected <= 0):
             raise InvalidModel(f"{self.model_dir}: warm-up gave a non-positive expected value")
+
+    def _single_precision_session(
+        self, data: bytes, opts: ort.SessionOptions
+    ) -> ort.InferenceSession | None:
+        """The float32 session if it matches the model over the box's corners and centre."""
+        try:
+            session = ort.InferenceSession(single_precision(data), sess_options=opts,
+                                           providers=["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime raises its own exception types
+            logger.warning("%s: no float32 bulk graph (%s); bulk queries use float64",
+                           self.model_dir, exc)
+            return None
+        corners = np.array(list(itertools.product(*((f.min, f.max) for f in self.features))))
+        probe = np.vstack([corners, 0.5 * (corners.min(axis=0) + corners.max(axis=0))])
+        exact = self.predict(probe)
+        names = [self.card.onnx.outputs.log_location, self.card.onnx.outputs.log_scale]
+        fast = session.run(names, {self._input: probe.astype(np.float32)})
+        worst = max(float(np.max(np.abs(exact.log_location - fast[0]))),
+                    float(np.max(np.abs(exact.log_scale - fast[1]))))
+        if not worst <= BULK_TOLERANCE:
+            logger.warning("%s: float32 graph differs by %.2e on the log scale; bulk queries "
+                           "use float64", self.model_dir, worst)
+            return None
+        return session
+
+    def predict_bulk(self, x: np.ndarray, fields: Sequence[str]) -> dict[str, np.ndarray]:
+        """Graph outputs ``fields`` (of ``expected, log_location, log_scale_passage,
+        log_scale``) for many rows, float32 inside, float64 ``(n, k)`` out.
+
+        Rows run in chunks of :data:`BULK_CHUNK_ROWS` on :data:`BULK_THREADS` threads.
+        """
+        names = [getattr(self.card.onnx.outputs, f) for f in fields]
+        session, dtype = ((self._bulk, np.float32) if self._bulk is not None
+                          else (self._session, np.float64))
+        feed = np.ascontiguousarray(x, dtype=dtype)
+        n = feed.shape[0]
+
+        def run(rows: slice) -> list[np.ndarray]:
+            return [np.asarray(r) for r in session.run(names, {self._input: feed[rows]})]
+
+        chunks = [slice(s, min(n, s + BULK_CHUNK_ROWS))
+                  for s in range(0, n, BULK_CHUNK_ROWS)] or [slice(0, 0)]
+        parts = list(_BULK_POOL.map(run, chunks)) if len(chunks) > 1 else [run(chunks[0])]
+        out = {}
+        for j, field_name in enumerate(fields):
+            array = np.concatenate([p[j] for p in parts]).astype(np.float64, copy=False)
+            if array.shape != (n, len(self.outputs)):
+                raise InvalidModel(f"{self.model_dir}: output {names[j]!r} has shape "
+                                   f"{array.shape}, expected ({n}, {len(self.outputs)})")
+            out[field_name] = array
+        return out
 
     def predict(self, x: np.ndarray) -> Prediction:
         """The four graph outputs for raw features ``x`` of shape ``(n, n_features)``."""

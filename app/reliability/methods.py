@@ -11,8 +11,11 @@ probability is :math:`P_f = P[g(U) \le 0]`. Every method returns an :class:`Esti
 - :func:`sorm`: curvatures of the limit surface at :math:`u^*` from a finite-difference
   Hessian, Hohenbichler-Rackwitz: :math:`P \approx \Phi(-\beta)\prod_i (1 + \psi\kappa_i)^{-1/2}`
   with :math:`\psi = \varphi(\beta)/\Phi(-\beta)`.
-- :func:`importance_sampling`: sampling density :math:`N(u^*, I)`, weights
-  :math:`\varphi(u)/\varphi(u - u^*) = e^{-u\cdot u^* + \beta^2/2}`, run until a target CoV.
+- :func:`search_surface`: a directional search for the surface points nearest the origin in
+  distinct directions (the failure regions a local FORM search misses);
+- :func:`importance_sampling`: sampling density an equal mixture of :math:`N(u_k^*, I)` over
+  the design points found, weights :math:`\varphi(u)/\frac1K\sum_k\varphi(u - u_k^*)`, run
+  until a target CoV.
 - :func:`subset_simulation`: Au and Beck (2001), intermediate probability ``p0 = 0.1``,
   conditional samples by a preconditioned Crank-Nicolson random walk (Cotter et al. 2013),
   CoV with the chains' correlation, summed over levels (the conservative bound).
@@ -24,11 +27,11 @@ approximation of the estimator for importance sampling and subset simulation.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import special
+from scipy import optimize, special
 
 LimitState = Callable[[np.ndarray], np.ndarray]
 
@@ -148,6 +151,61 @@ def _value_and_gradient(g: _Counter, u: np.ndarray, step: float) -> tuple[float,
     return float(values[0]), (values[1 : d + 1] - values[d + 1 :]) / (2.0 * step)
 
 
+def _hlrf(
+    g: _Counter, dim: int, max_iterations: int, tol_u: float, tol_g: float, step: float
+) -> tuple[np.ndarray, bool, np.ndarray | None, float]:
+    """Improved HL-RF: ``(last point, converged, nearest point found on the surface, g(0))``.
+
+    Converged when ``|g(u)| <= tol_g * max(1, |g(0)|)`` and ``u`` is parallel to the
+    gradient within ``tol_u``. "On the surface" is ``|g| <= 1e-3 * max(1, |g(0)|)``.
+    """
+    u = np.zeros(dim)
+    value, grad = _value_and_gradient(g, u, step)
+    g0 = value
+    scale = max(1.0, abs(value))
+    surface: np.ndarray | None = None
+    for _ in range(max_iterations):
+        norm = float(np.linalg.norm(grad))
+        if norm == 0.0 or not math.isfinite(norm):
+            break
+        if abs(value) <= 1e-3 * scale and (surface is None or u @ u < surface @ surface):
+            surface = u.copy()
+        alpha = -grad / norm
+        if abs(value) <= tol_g * scale and float(np.linalg.norm(u - float(alpha @ u) * alpha)) \
+                <= tol_u * max(1.0, float(np.linalg.norm(u))):
+            return u, True, surface, g0
+        direction = (value / norm + float(alpha @ u)) * alpha - u
+        c = 2.0 * max(float(np.linalg.norm(u)) / norm, 1.0)
+        merit = 0.5 * float(u @ u) + c * abs(value)
+        slope = float(u @ direction) - c * abs(value)  # directional derivative bound
+        lambdas = 0.5 ** np.arange(6)
+        trials = u[None, :] + lambdas[:, None] * direction[None, :]
+        merits = 0.5 * np.einsum("ij,ij->i", trials, trials) + c * np.abs(g(trials))
+        ok = merits <= merit + 0.5 * lambdas * min(slope, 0.0)
+        u = trials[int(np.argmax(ok)) if ok.any() else int(np.argmin(merits))]
+        value, grad = _value_and_gradient(g, u, step)
+    return u, False, surface, g0
+
+
+def _slsqp(
+    g: _Counter, start: np.ndarray, tol_g: float, step: float
+) -> tuple[np.ndarray, bool] | None:
+    """``min |u|^2 / 2`` subject to ``g(u) = 0`` by SLSQP from ``start``.
+
+    ``(point, converged)``; a point where SLSQP stopped without converging is kept if it lies
+    on the surface (``|g| <= tol_g``), else ``None``.
+    """
+    result = optimize.minimize(
+        lambda u: 0.5 * float(u @ u), start, jac=lambda u: u, method="SLSQP",
+        constraints=[{"type": "eq", "fun": lambda u: float(g(u[None, :])[0]),
+                      "jac": lambda u: _value_and_gradient(g, u, step)[1]}],
+        options={"maxiter": 50, "ftol": 1e-12},
+    )
+    if abs(float(g(result.x[None, :])[0])) > tol_g:
+        return None
+    return np.asarray(result.x), bool(result.success)
+
+
 def form(
     g: LimitState,
     dim: int,
@@ -155,45 +213,49 @@ def form(
     tol_u: float = 1e-4,
     tol_g: float = 1e-6,
     step: float = 1e-3,
+    starts: Sequence[np.ndarray] = (),
 ) -> Estimate:
-    """Design point by the improved HL-RF iteration with an Armijo line search.
+    """Design point :math:`u^*` and :math:`P \\approx \\Phi(-\\beta)`.
 
-    Converged when ``|g(u)| <= tol_g * max(1, |g(0)|)`` and ``u`` is parallel to the
-    gradient within ``tol_u``. A zero gradient or no convergence gives ``converged=False``.
+    The improved HL-RF iteration with an Armijo line search from the origin; then SLSQP
+    (minimise :math:`|u|` on the surface) from each of ``starts`` (e.g. the points
+    :func:`search_surface` found) and, if HL-RF did not converge (a limit surface with kinks,
+    as the surrogate's clipped networks make), from the origin and the nearest surface point
+    HL-RF met. The nearest point on the surface wins; ``converged`` says whether it satisfies
+    the optimality conditions. ``alpha`` is :math:`u^*/\\beta`, so :math:`\\alpha_i^2` are the
+    importance factors.
     """
     counter = _Counter(g)
-    u = np.zeros(dim)
-    value, grad = _value_and_gradient(counter, u, step)
-    scale = max(1.0, abs(value))
-    converged = False
-    for _ in range(max_iterations):
-        norm = float(np.linalg.norm(grad))
-        if norm == 0.0 or not math.isfinite(norm):
-            break
-        alpha = -grad / norm
-        target = (value / norm + float(alpha @ u)) * alpha
-        if abs(value) <= tol_g * scale and float(np.linalg.norm(u - float(alpha @ u) * alpha)) \
-                <= tol_u * max(1.0, float(np.linalg.norm(u))):
-            converged = True
-            break
-        direction = target - u
-        c = 2.0 * max(float(np.linalg.norm(u)) / norm, 1.0)
-        merit = 0.5 * float(u @ u) + c * abs(value)
-        slope = float(u @ direction) - c * abs(value)  # directional derivative bound
-        lambdas = 0.5 ** np.arange(6)
-        trials = u[None, :] + lambdas[:, None] * direction[None, :]
-        trial_values = counter(trials)
-        merits = 0.5 * np.einsum("ij,ij->i", trials, trials) + c * np.abs(trial_values)
-        ok = merits <= merit + 0.5 * lambdas * min(slope, 0.0)
-        pick = int(np.argmax(ok)) if ok.any() else int(np.argmin(merits))
-        u = trials[pick]
-        value, grad = _value_and_gradient(counter, u, step)
+    u, converged, surface, g0 = _hlrf(counter, dim, max_iterations, tol_u, tol_g, step)
+    scale = max(1.0, abs(g0))
+    found: list[tuple[np.ndarray, bool]] = [(u, True)] if converged else []
+    extra = list(starts) if converged else [*starts, *(
+        s for s in (surface, np.zeros(dim)) if s is not None)]
+    found += [p for s in extra if (p := _slsqp(counter, s, 1e-3 * scale, step)) is not None]
+    if surface is not None and not converged:
+        found.append((surface, False))
+    notes: list[str] = []
+    if found:
+        nearest, ok = min(found, key=lambda p: float(p[0] @ p[0]))
+        if not converged and ok:
+            notes.append("HL-RF did not converge; design point by SLSQP")
+        elif converged and nearest is not u:
+            notes.append("a nearer design point than HL-RF's local one was found from the "
+                         "directional search")
+        elif not ok:
+            notes.append("FORM did not converge (a kinked or multi-modal limit surface): the "
+                         "design point is the nearest surface point found, beta approximate")
+        u, converged = nearest, ok
+    else:
+        notes.append(f"FORM did not converge (HL-RF {max_iterations} iterations, SLSQP) and "
+                     "found no point on the limit surface")
     norm_u = float(np.linalg.norm(u))
-    g0_positive = float(counter(np.zeros((1, dim)))[0]) > 0.0
-    beta = norm_u if g0_positive else -norm_u
-    norm = float(np.linalg.norm(grad))
-    alpha = -grad / norm if norm > 0 else np.zeros(dim)
-    notes = [] if converged else [f"FORM did not converge in {max_iterations} iterations"]
+    beta = norm_u if g0 > 0.0 else -norm_u
+    if norm_u > 1e-12:
+        alpha = u / beta
+    else:
+        _, grad = _value_and_gradient(counter, u, step)
+        alpha = -grad / max(float(np.linalg.norm(grad)), 1e-300)
     return Estimate("form", failure_probability(beta), None, None, None, counter.n,
                     design_point=u, alpha=alpha, converged=converged, notes=notes)
 
@@ -250,26 +312,73 @@ def sorm(g: LimitState, first: Estimate, step: float = 1e-2) -> Estimate:
     return estimate
 
 
+def search_surface(
+    g: LimitState, dim: int, rng: np.random.Generator, n_directions: int = 4000,
+    max_radius: float = 10.0, n_radii: int = 40, n_points: int = 4,
+    min_angle_deg: float = 25.0,
+) -> tuple[list[np.ndarray], int]:
+    """Surface points nearest the origin in distinct directions, by a directional search.
+
+    ``n_directions`` random unit vectors, ``g`` on ``n_radii`` radii up to ``max_radius`` along
+    each, the first sign change refined by linear interpolation; the nearest point, then the
+    nearest at least ``min_angle_deg`` away from those kept, up to ``n_points``. Finds the
+    separate failure regions a local FORM search misses (resonance peaks of the surrogate).
+    Returns the points and the evaluations spent.
+    """
+    directions = rng.standard_normal((n_directions, dim))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    radii = np.linspace(max_radius / n_radii, max_radius, n_radii)
+    values = _checked(g, (directions[:, None, :] * radii[None, :, None]).reshape(-1, dim))
+    values = values.reshape(n_directions, n_radii)
+    origin = float(_checked(g, np.zeros((1, dim)))[0])
+    if origin <= 0.0:
+        return [np.zeros(dim)], values.size + 1
+    failing = values <= 0.0
+    hit = failing.any(axis=1)
+    first = np.argmax(failing, axis=1)
+    previous_r = np.where(first > 0, radii[np.maximum(first - 1, 0)], 0.0)
+    previous_g = np.where(first > 0, values[np.arange(n_directions), np.maximum(first - 1, 0)],
+                          origin)
+    r_hit, g_hit = radii[first], values[np.arange(n_directions), first]
+    distance = previous_r + (r_hit - previous_r) * previous_g / (previous_g - g_hit)
+    distance[~hit] = np.inf
+    kept: list[np.ndarray] = []
+    cos_min = math.cos(math.radians(min_angle_deg))
+    for i in np.argsort(distance):
+        if not math.isfinite(distance[i]) or len(kept) == n_points:
+            break
+        if all(float(directions[i] @ (k / np.linalg.norm(k))) < cos_min for k in kept):
+            kept.append(directions[i] * distance[i])
+    return kept, values.size + 1
+
+
 def importance_sampling(
     g: LimitState,
-    centre: np.ndarray,
+    centres: np.ndarray,
     rng: np.random.Generator,
     target_cov: float,
     max_evaluations: int,
     first_batch: int = 1000,
 ) -> Estimate:
-    """Sampling around ``centre`` (FORM's design point) until ``target_cov`` or the budget."""
-    d = centre.size
-    shift = 0.5 * float(centre @ centre)
+    """Sampling from an equal mixture of :math:`N(c_k, I)` over ``centres`` ``(K, d)`` (design
+    points of the failure regions), until ``target_cov`` or the budget.
+
+    Weights :math:`\\varphi(u) / \\frac1K\\sum_k \\varphi(u - c_k)`.
+    """
+    centres = np.atleast_2d(centres)
+    k, d = centres.shape
+    half = 0.5 * np.einsum("ij,ij->i", centres, centres)
     n = 0
     s1 = s2 = 0.0
     batch = first_batch
     cov: float | None = None
     while n < max_evaluations:
         m = min(batch, max_evaluations - n)
-        u = centre + rng.standard_normal((m, d))
+        u = centres[rng.integers(0, k, m)] + rng.standard_normal((m, d))
         fail = _checked(g, u) <= 0.0
-        w = np.exp(shift - u[fail] @ centre)
+        # log of the mixture-to-standard density ratio, stably: log mean_k exp(u.c_k - |c_k|^2/2)
+        log_ratio = special.logsumexp(u[fail] @ centres.T - half, axis=1) - math.log(k)
+        w = np.exp(-log_ratio)
         s1 += float(w.sum())
         s2 += float((w * w).sum())
         n += m
@@ -287,7 +396,7 @@ def importance_sampling(
     p = s1 / n
     notes = []
     if cov is None:
-        notes.append(f"no failure in {n} importance samples around the design point")
+        notes.append(f"no failure in {n} importance samples around the design points")
         return Estimate("importance_sampling", 0.0, None, None, None, n,
                         converged=False, notes=notes)
     if cov > target_cov:

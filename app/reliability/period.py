@@ -32,11 +32,13 @@ from app.reliability.inputs import InputModel, standard_normal_nodes
 #: Variables shared by every passage of the period (besides the surrogate error).
 STATE_FEATURES = ("elastic_modulus_pa", "damping_ratio")
 #: Quadrature nodes per variable (standard normal Gauss-Hermite).
+#: On the shipped model at P = 7.4e-6 per passage these agree with a 1 % CoV importance
+#: sampling within 0.5 % (40/12/16/8 nodes were 3 % low).
 NODES: dict[str, int] = {
-    "elastic_modulus_pa": 40,
-    "damping_ratio": 12,
-    "speed_kmh": 16,
-    "carbody_mass_kg": 8,
+    "elastic_modulus_pa": 32,
+    "damping_ratio": 20,
+    "speed_kmh": 24,
+    "carbody_mass_kg": 12,
     "surrogate_error": 24,
 }
 #: Floor of :math:`\sigma_a` (1), so that an output without scatter stays a sharp step.

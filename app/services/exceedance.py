@@ -74,14 +74,17 @@ def _run_chunk(
     r"""One chunk's sampled response and the sum of its passage CoVs (runs in a helper thread).
 
     With ``z`` each row is one passage, :math:`e^{\mu + \sigma z}`; else the expected value.
+    Runs the float32 bulk graph.
     """
-    pred = model.predict(x)
-    sigma_a = pred.log_scale_passage[:, col]
+    names = ("log_scale_passage", "log_location", "log_scale") if z is not None else (
+        "log_scale_passage", "expected")
+    pred = model.predict_bulk(x, names)
+    sigma_a = pred["log_scale_passage"][:, col]
     cov_sum = float(np.sqrt(np.expm1(sigma_a * sigma_a)).sum())
     if z is None:
-        return pred.expected[:, col].copy(), cov_sum
-    y = pred.log_scale[:, col] * z
-    y += pred.log_location[:, col]
+        return pred["expected"][:, col].copy(), cov_sum
+    y = pred["log_scale"][:, col] * z
+    y += pred["log_location"][:, col]
     np.exp(y, out=y)
     return y, cov_sum
 

@@ -27,6 +27,7 @@ from app.reliability.sensitivity import sobol_indices
 from app.reliability.targets import target_reliability_index
 from app.runtime import Runtime
 from app.schemas.bridges import BridgeOut
+from app.schemas.common import Range
 from app.schemas.exceedance import TABLE3, Fixed, Normal
 from app.schemas.passages import PASSAGE_RANGES
 from app.schemas.reliability import (
@@ -45,6 +46,13 @@ from app.schemas.reliability import (
 )
 from app.surrogate import Surrogate
 
+#: The range every sampled input is truncated to: the passage ranges, with damping at least
+#: 0.1 % (no bridge has less; EN 1991-2 Table 6.6 assumes at least 0.5 % for steel and 1 % for
+#: concrete, and the surrogate's response grows without bound as damping goes to 0).
+SAMPLING_RANGES: dict[str, Range] = {
+    **PASSAGE_RANGES,
+    "damping_ratio": Range(0.001, 0.5, high_open=True),
+}
 #: Share of the input probability outside the validated domain that ``strict`` refuses.
 STRICT_DOMAIN_MASS = 0.01
 #: Largest crude Monte-Carlo run ``auto`` chooses (evaluations); beyond, importance sampling.
@@ -90,7 +98,7 @@ def build_inputs(
     marginals: dict[str, Marginal] = {}
     fixed: dict[str, float] = {}
     for name, dist in dists.items():
-        made = make_marginal(name, dist, PASSAGE_RANGES[name])
+        made = make_marginal(name, dist, SAMPLING_RANGES[name])
         if isinstance(made, Marginal):
             marginals[name] = made
         else:
@@ -104,21 +112,34 @@ def domain_box(model: Surrogate) -> tuple[dict[str, float], dict[str, float]]:
 
 
 class SurrogateLimitState:
-    """:math:`g(u) = \\ln L - \\ln y` of one output through the surrogate."""
+    """:math:`g(u) = \\ln L - \\ln y` of one output through the surrogate.
 
-    def __init__(self, model: Surrogate, inputs: InputModel, column: int, limit: float):
+    ``precise`` runs the float64 graph (FORM and SORM differentiate it); otherwise the
+    float32 bulk graph (:meth:`app.surrogate.Surrogate.predict_bulk`) for sampling.
+    """
+
+    def __init__(self, model: Surrogate, inputs: InputModel, column: int, limit: float,
+                 precise: bool = False):
         self.model, self.inputs, self.column = model, inputs, column
         self.log_limit = math.log(limit)
+        self.precise = precise
+
+    def _fields(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        names = ("log_location", "log_scale") if self.inputs.scatter else ("expected",)
+        if not self.precise:
+            return self.model.predict_bulk(x, names)
+        pred = self.model.predict(x)
+        return {name: getattr(pred, name) for name in names}
 
     def log_response(self, u: np.ndarray) -> np.ndarray:
         """:math:`\\ln y` at standard points ``u``; refuses non-finite predictions."""
-        pred = self.model.predict(self.inputs.feature_matrix(u))
+        fields = self._fields(self.inputs.feature_matrix(u))
         c = self.column
         if self.inputs.scatter:
-            log_y = pred.log_location[:, c] + pred.log_scale[:, c] * u[:, -1]
+            log_y = fields["log_location"][:, c] + fields["log_scale"][:, c] * u[:, -1]
         else:
             with np.errstate(divide="ignore"):
-                log_y = np.log(pred.expected[:, c])
+                log_y = np.log(fields["expected"][:, c])
         bad = ~np.isfinite(log_y)
         if bad.any():
             x = self.inputs.physical(u[int(np.argmax(bad))])
@@ -138,39 +159,56 @@ def _subset_level_size(target_cov: float, max_evaluations: int) -> int:
     return int(min(max(2000, 60.0 / target_cov**2), max(1000, max_evaluations // 12)))
 
 
-def estimate(
-    g: methods.LimitState, dim: int, method: str, target_cov: float, max_evaluations: int,
-    rng: np.random.Generator,
-) -> tuple[methods.Estimate, methods.Estimate]:
-    """``(answer, form)``: the requested method's estimate and FORM's design point.
+def _distinct(points: list[np.ndarray], min_angle_deg: float = 25.0) -> np.ndarray:
+    """``points`` without those within ``min_angle_deg`` of an earlier one, as ``(K, d)``."""
+    cos_min = math.cos(math.radians(min_angle_deg))
+    kept: list[np.ndarray] = []
+    for p in points:
+        norm = float(np.linalg.norm(p))
+        if norm > 0 and all(float(p @ k) / (norm * float(np.linalg.norm(k))) < cos_min
+                            for k in kept):
+            kept.append(p)
+    return np.asarray(kept if kept else points[:1])
 
-    FORM always runs first (a few hundred evaluations): it gives the design point and the
-    importance factors, and ``auto`` chooses from its probability.
+
+def estimate(
+    precise: methods.LimitState, g: methods.LimitState, dim: int, method: str,
+    target_cov: float, max_evaluations: int, rng: np.random.Generator,
+) -> tuple[methods.Estimate, methods.Estimate]:
+    """``(answer, form)``: the requested method's estimate and the design point.
+
+    First a directional search (:func:`app.reliability.methods.search_surface`, on ``g``)
+    for the failure regions, then FORM on the ``precise`` limit state from the origin and
+    from the points found: the design point, the importance factors, and the probability
+    ``auto`` chooses from. Importance sampling draws from a mixture around the design point
+    and every distinct region found. Sampling methods run on ``g``.
     """
-    first = methods.form(g, dim)
+    found, n_search = methods.search_surface(g, dim, rng, n_directions=2000, n_radii=30)
+    first = methods.form(precise, dim, starts=found)
+    first.n_evaluations += n_search
     assert first.design_point is not None
+    centres = _distinct([first.design_point, *found])
     if method == "form":
         return first, first
     if method == "sorm":
-        return methods.sorm(g, first), first
+        return methods.sorm(precise, first), first
     budget = max(1000, max_evaluations - first.n_evaluations)
     if method == "crude_monte_carlo":
         return methods.crude_monte_carlo(g, dim, budget, rng, target_cov), first
     if method == "importance_sampling":
-        return methods.importance_sampling(g, first.design_point, rng, target_cov, budget), first
+        return methods.importance_sampling(g, centres, rng, target_cov, budget), first
     if method == "subset_simulation":
         n_level = _subset_level_size(target_cov, budget)
         return methods.subset_simulation(g, dim, rng, n_per_level=n_level), first
     # auto
     p = first.probability
-    near_surface = first.design_point is not None and abs(
-        float(g(first.design_point[None, :])[0])) <= 1e-2
-    if (first.converged or near_surface) and p > 0.0:
+    on_surface = abs(float(precise(first.design_point[None, :])[0])) <= 1e-2
+    if on_surface and p > 0.0:
         needed = (1.0 - p) / (p * target_cov**2)
         if 1.5 * needed <= min(budget, AUTO_CRUDE_MAX):
             return methods.crude_monte_carlo(g, dim, min(budget, AUTO_CRUDE_MAX), rng,
                                              target_cov), first
-        answer = methods.importance_sampling(g, first.design_point, rng, target_cov, budget)
+        answer = methods.importance_sampling(g, centres, rng, target_cov, budget)
         if answer.converged:
             answer.notes = [*first.notes, *answer.notes]
             return answer, first
@@ -215,8 +253,8 @@ def _prediction_fields(model: Surrogate) -> Callable[[np.ndarray], tuple[np.ndar
     """``x -> (mu, sigma_a)`` of every output."""
 
     def predict(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        pred = model.predict(x)
-        return pred.log_location, pred.log_scale_passage
+        fields = model.predict_bulk(x, ("log_location", "log_scale_passage"))
+        return fields["log_location"], fields["log_scale_passage"]
     return predict
 
 
@@ -277,9 +315,10 @@ def compute_reliability(rt: Runtime, req: ReliabilityIn) -> ReliabilityOut:
     for criterion, limit in criteria:
         t0 = time.perf_counter()
         col = model.outputs.index(criterion)
-        g = SurrogateLimitState(model, inputs, col, limit)
-        answer, first = estimate(g, inputs.dim, req.method, req.target_cov,
-                                 req.max_evaluations, rng)
+        answer, first = estimate(
+            SurrogateLimitState(model, inputs, col, limit, precise=True),
+            SurrogateLimitState(model, inputs, col, limit), inputs.dim, req.method,
+            req.target_cov, req.max_evaluations, rng)
         point = inputs.physical(first.design_point) if first.design_point is not None else None
         alpha = first.alpha
         interval = None

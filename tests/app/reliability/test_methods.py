@@ -111,3 +111,26 @@ def test_a_limit_state_failing_at_the_origin_has_a_negative_index() -> None:
     result = methods.form(linear(-1.0), 5)
     assert result.reliability_index == pytest.approx(-1.0, rel=1e-6)
     assert result.probability == pytest.approx(float(special.ndtr(1.0)), rel=1e-9)
+
+
+def test_two_failure_regions_found_by_the_directional_search() -> None:
+    """A series system of two orthogonal planes at beta 4 and 4.3: FORM from the origin finds
+    one; importance sampling around both (the search finds the second) gets the exact
+    :math:`1 - (1 - \\Phi(-4))(1 - \\Phi(-4.3))`."""
+    a1, a2 = np.eye(5)[0], np.eye(5)[1]
+
+    def g(u: np.ndarray) -> np.ndarray:
+        return np.minimum(4.0 - u @ a1, 4.3 - u @ a2)
+
+    exact = 1.0 - (1.0 - special.ndtr(-4.0)) * (1.0 - special.ndtr(-4.3))
+    rng = np.random.default_rng(0)
+    points, n = methods.search_surface(g, 5, rng)
+    assert n == 4000 * 40 + 1
+    norms = sorted(float(np.linalg.norm(p)) for p in points)
+    assert norms[0] == pytest.approx(4.0, abs=0.3)
+    directions = np.array([p / np.linalg.norm(p) for p in points])
+    assert np.max(directions @ a1) > 0.9 and np.max(directions @ a2) > 0.9
+    single = methods.importance_sampling(g, 4.0 * a1, rng, 0.03, 10**6)
+    assert single.probability < 0.85 * exact  # one region only: about Phi(-4) / exact = 0.73
+    both = methods.importance_sampling(g, np.array(points), rng, 0.03, 10**6)
+    assert inside(both, exact), (both.interval, exact)

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 from scipy import stats
 
-from app.surrogate import Prediction, Surrogate
+from app.surrogate import Surrogate
 
 BASE = {"bridge_id": "paper-23m", "n_samples": 20_000, "seed": 1}
 
@@ -90,13 +91,13 @@ def test_distributions_giving_impossible_inputs_are_422(client: TestClient) -> N
          "outside the physically possible range (0, 600]"),
         ({"speed_kmh": {"distribution": "lognormal", "mean": 5e-324, "std": 1.0}},
          "variables.speed_kmh.lognormal: mean and std give no finite log-normal parameters"),
-        # P(damping <= 0) = Phi(-0.02 / 0.02) = 15.87 %
+        # P(damping < 0.001) = Phi(-0.019 / 0.02) = 17.11 %
         ({"damping_ratio": {"distribution": "normal", "mean": 0.02, "std": 0.02}},
-         "variables.damping_ratio: the normal distribution puts 15.87% of its probability "
-         "outside the physically possible range (0, 0.5) (at most 1% is cut off)"),
+         "variables.damping_ratio: the normal distribution puts 17.11% of its probability "
+         "outside the physically possible range [0.001, 0.5) (at most 1% is cut off)"),
         ({"damping_ratio": {"distribution": "uniform", "low": 0.4, "high": 0.6}},
          "variables.damping_ratio: uniform [0.4, 0.6] reaches outside the physically "
-         "possible range (0, 0.5)"),
+         "possible range [0.001, 0.5)"),
         ({"speed_kmh": {"distribution": "fixed", "value": 0}},
          "variables.speed_kmh: value 0 is outside the physically possible range (0, 600]"),
         ({"speed_kmh": {"distribution": "fixed", "value": -300}},
@@ -115,16 +116,17 @@ def test_distributions_giving_impossible_inputs_are_422(client: TestClient) -> N
 def test_non_finite_predictions_are_refused_not_counted(
     client: TestClient, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    real = Surrogate.predict
+    real = Surrogate.predict_bulk
 
-    def broken(self: Surrogate, x: np.ndarray) -> Prediction:
-        pred = real(self, x)
+    def broken(self: Surrogate, x: np.ndarray, fields: Sequence[str]) -> dict[str, np.ndarray]:
+        pred = real(self, x, fields)
         nan = x[:, 3] > 305.0  # about 16 % of the Table 3 speeds
-        for arr in (pred.expected, pred.log_location, pred.log_scale):
-            arr[nan] = np.nan
+        for name in ("expected", "log_location", "log_scale"):
+            if name in pred:
+                pred[name][nan] = np.nan
         return pred
 
-    monkeypatch.setattr(Surrogate, "predict", broken)
+    monkeypatch.setattr(Surrogate, "predict_bulk", broken)
     for scatter in (True, False):
         resp = client.post("/v1/exceedance", json={**BASE, "limit": 1e-4,
                                                     "include_irregularity_scatter": scatter})
@@ -175,10 +177,11 @@ def test_scatter_probability_matches_the_lognormal_closed_form(client: TestClien
     assert abs(body["probability"] - expected) < tolerance, (body["probability"], expected)
     assert math.isclose(body["mean"], math.exp(mu + sigma**2 / 2), rel_tol=0.01)
     assert math.isclose(body["std"], answer["std"], rel_tol=0.03)
-    assert math.isclose(body["irregularity_scatter_cov"], answer["scatter_cov"], rel_tol=1e-9)
+    # sampling runs the float32 graph: equal to the float64 passage answer within 1e-5
+    assert math.isclose(body["irregularity_scatter_cov"], answer["scatter_cov"], rel_tol=1e-5)
     assert body["surrogate_log_std"] == answer["surrogate_log_std"]
     pure = client.post("/v1/exceedance",
                        json={**query, "include_irregularity_scatter": False}).json()
     assert pure["n_exceedances"] == 0, "the expected value is below 1.25 x itself"
-    assert math.isclose(pure["mean"], answer["value"], rel_tol=1e-12)
+    assert math.isclose(pure["mean"], answer["value"], rel_tol=1e-5)
     assert pure["std"] < 1e-12 * answer["value"], "fixed inputs, no scatter"
