@@ -123,3 +123,29 @@ def test_graph_with_float_input_is_refused(model_dir: Path) -> None:
     with pytest.raises(InvalidModel) as info:
         Surrogate(model_dir)
     assert "tensor(double)" in info.value.detail or "cannot load" in info.value.detail
+
+
+@pytest.mark.parametrize("root", ["fixture", "shipped"])
+def test_bulk_predictions_are_the_float64_ones_in_single_precision(
+    models_dir: Path, root: str
+) -> None:
+    """The float32 bulk graph against the float64 graph on 200 000 random rows of the box
+    (more than one chunk, so the threaded path runs): within 1e-4 on the log scale."""
+    from app.surrogate import BULK_CHUNK_ROWS, BULK_TOLERANCE
+    from tests.app.conftest import SHIPPED_MODELS
+
+    model = Surrogate((models_dir if root == "fixture" else SHIPPED_MODELS) / "paper-23m" / "1")
+    rng = np.random.default_rng(0)
+    low = np.array([f.min for f in model.features])
+    high = np.array([f.max for f in model.features])
+    x = low + (high - low) * rng.random((200_000, len(low)))
+    assert len(x) > 3 * BULK_CHUNK_ROWS
+    exact = model.predict(x)
+    bulk = model.predict_bulk(x, ["expected", "log_location", "log_scale_passage", "log_scale"])
+    assert model._bulk is not None, "the float32 graph passed its load-time check"
+    for name in ("log_location", "log_scale_passage", "log_scale"):
+        assert bulk[name].dtype == np.float64 and bulk[name].shape == exact.expected.shape
+        assert np.max(np.abs(bulk[name] - getattr(exact, name))) <= BULK_TOLERANCE, name
+    assert np.max(np.abs(bulk["expected"] / exact.expected - 1)) <= BULK_TOLERANCE
+    only = model.predict_bulk(x[:10], ["log_scale"])
+    assert set(only) == {"log_scale"} and only["log_scale"].shape == (10, len(model.outputs))
