@@ -7,6 +7,7 @@ is :math:`\ln y = \mu(x) + \sigma(x) z` (:data:`SCATTER`). Fixed features are co
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -80,7 +81,11 @@ class InputModel:
         return all(low[k] <= v <= high[k] for k, v in values.items() if k in low)
 
 
+@functools.lru_cache(maxsize=32)
 def standard_normal_nodes(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss-Hermite nodes and weights for :math:`E[f(U)]`, :math:`U \\sim N(0, 1)`."""
+    """Gauss-Hermite nodes and weights for :math:`E[f(U)]`, :math:`U \\sim N(0, 1)` (cached,
+    read-only)."""
     nodes, weights = np.polynomial.hermite_e.hermegauss(n)
-    return nodes, weights / math.sqrt(2.0 * math.pi)
+    weights = weights / math.sqrt(2.0 * math.pi)
+    nodes.flags.writeable = weights.flags.writeable = False
+    return nodes, weights

@@ -110,9 +110,11 @@ class Marginal:
             pa, pb = special.ndtr(self.w_low), special.ndtr(self.w_high)
             qb = special.ndtr(-self.w_high)
             inner = pb - pa
-            lower = special.ndtri(pa + inner * special.ndtr(u))
-            upper = -special.ndtri(qb + inner * special.ndtr(-u))
-            w = np.where(u <= 0.0, lower, upper)
+            w = np.empty_like(u, dtype=np.float64)
+            low = u <= 0.0
+            w[low] = special.ndtri(pa + inner * special.ndtr(u[low]))
+            high = ~low
+            w[high] = -special.ndtri(qb + inner * special.ndtr(-u[high]))
         return np.clip(self._value(w), self.low, self.high)
 
     def cdf(self, x: float) -> float:

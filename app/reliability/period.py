@@ -39,8 +39,10 @@ NODES: dict[str, int] = {
     "damping_ratio": 20,
     "speed_kmh": 24,
     "carbody_mass_kg": 12,
-    "surrogate_error": 24,
+    "surrogate_error": 8,  # 8 to 48 nodes give the same P_T to 4 digits on the shipped model
 }
+#: Below this score :math:`\Phi` underflows to 0 in double precision.
+_UNDERFLOW_SCORE = -38.5
 #: Floor of :math:`\sigma_a` (1), so that an output without scatter stays a sharp step.
 _MIN_SCATTER = 1e-9
 
@@ -83,7 +85,6 @@ def period_probabilities(
     passage = [n for n in random if n not in STATE_FEATURES]
     s_nodes, s_weights = _grid(inputs, state)
     x_nodes, x_weights = _grid(inputs, passage)
-    e_nodes, e_weights = standard_normal_nodes(NODES["surrogate_error"])
     n_s, n_x = len(s_weights), len(x_weights)
     u = np.empty((n_s * n_x, len(random)))
     for j, name in enumerate(random):
@@ -96,10 +97,16 @@ def period_probabilities(
     for col in columns:
         m = mu[:, col].reshape(n_s, n_x)
         s = np.maximum(sigma_a[:, col], _MIN_SCATTER).reshape(n_s, n_x)
+        if surrogate_log_std[col] > 0.0:
+            e_nodes, e_weights = standard_normal_nodes(NODES["surrogate_error"])
+        else:
+            e_nodes, e_weights = np.zeros(1), np.ones(1)
         shift = surrogate_log_std[col] * e_nodes  # (n_e,)
         score = (m[:, :, None] + shift[None, None, :] - log_limits[col]) / s[:, :, None]
-        p_state = np.einsum("sxe,x->se", special.ndtr(score), x_weights)  # (n_s, n_e)
-        p_state = np.clip(p_state, 0.0, 1.0)
+        live = score > _UNDERFLOW_SCORE
+        hit_x = np.zeros_like(score)
+        hit_x[live] = special.ndtr(score[live])
+        p_state = np.clip(np.einsum("sxe,x->se", hit_x, x_weights), 0.0, 1.0)  # (n_s, n_e)
         hit = -np.expm1(n_passages * np.log1p(-np.minimum(p_state, 1.0 - 1e-16)))
         hit[p_state >= 1.0] = 1.0
         weights = s_weights[:, None] * e_weights[None, :]
