@@ -58,13 +58,24 @@ class PeriodResult:
     n_passages: float
 
 
-def _grid(inputs: InputModel, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
-    """Tensor nodes ``(m, len(names))`` and weights ``(m,)`` in standard space."""
+def _grid(
+    names: Sequence[str], centre: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Tensor nodes ``(m, len(names))`` and weights ``(m,)`` in standard space.
+
+    With ``centre`` :math:`c` the rule integrates :math:`E[f(U)]` as
+    :math:`E[f(c + T)\\,\\varphi(c + T)/\\varphi(T)]`: the nodes move to :math:`c + t`, the
+    weights take :math:`e^{-c \\cdot t - |c|^2/2}` (importance quadrature around a design point
+    the centred rule does not reach).
+    """
     rules = [standard_normal_nodes(NODES[name]) for name in names]
     if not rules:
         return np.zeros((1, 0)), np.ones(1)
     nodes = np.array(list(itertools.product(*(r[0] for r in rules))))
     weights = np.prod(np.array(list(itertools.product(*(r[1] for r in rules)))), axis=1)
+    if centre is not None:
+        weights = weights * np.exp(-nodes @ centre - 0.5 * float(centre @ centre))
+        nodes = nodes + centre
     return nodes, weights
 
 
@@ -75,16 +86,20 @@ def period_probabilities(
     log_limits: Mapping[int, float],
     surrogate_log_std: Mapping[int, float],
     n_passages: float,
+    state_centre: Mapping[str, float] | None = None,
 ) -> dict[int, PeriodResult]:
     """:class:`PeriodResult` of every output column in ``columns``.
 
     ``predict(x)`` returns :math:`\\mu` and :math:`\\sigma_a`, each ``(n, k)``.
+    ``state_centre`` (standard coordinates of the state features, e.g. a design point's)
+    moves the state rule there (:func:`_grid`).
     """
     random = inputs.random_features
     state = [n for n in random if n in STATE_FEATURES]
     passage = [n for n in random if n not in STATE_FEATURES]
-    s_nodes, s_weights = _grid(inputs, state)
-    x_nodes, x_weights = _grid(inputs, passage)
+    centre = None if state_centre is None else np.array([state_centre[n] for n in state])
+    s_nodes, s_weights = _grid(state, centre)
+    x_nodes, x_weights = _grid(passage)
     n_s, n_x = len(s_weights), len(x_weights)
     u = np.empty((n_s * n_x, len(random)))
     for j, name in enumerate(random):

@@ -22,7 +22,7 @@ from app.limits import limit_basis_for
 from app.reliability import methods
 from app.reliability.inputs import InputModel
 from app.reliability.marginals import Dist, Marginal, make_marginal
-from app.reliability.period import period_probabilities
+from app.reliability.period import STATE_FEATURES, period_probabilities
 from app.reliability.sensitivity import sobol_indices
 from app.reliability.targets import target_reliability_index
 from app.runtime import Runtime
@@ -301,13 +301,12 @@ def compute_reliability(rt: Runtime, req: ReliabilityIn) -> ReliabilityOut:
     criteria = _criteria(model, bridge, req)
     low, high = domain_box(model)
     periods = {}
+    log_limits = {model.outputs.index(c): math.log(lim) for c, lim in criteria}
+    sigma_e = {model.outputs.index(c): model.card.output(c).surrogate_log_std
+               for c, _ in criteria}
     if req.passages_per_year is not None:
-        cols = [model.outputs.index(c) for c, _ in criteria]
         periods = period_probabilities(
-            _prediction_fields(model), inputs, cols,
-            {model.outputs.index(c): math.log(lim) for c, lim in criteria},
-            {model.outputs.index(c): model.card.output(c).surrogate_log_std
-             for c, _ in criteria},
+            _prediction_fields(model), inputs, list(log_limits), log_limits, sigma_e,
             req.passages_per_year * req.years,
         )
     rng = np.random.default_rng(req.seed)
@@ -326,6 +325,21 @@ def compute_reliability(rt: Runtime, req: ReliabilityIn) -> ReliabilityOut:
             interval = ProbabilityInterval(low=answer.interval[0], high=answer.interval[1],
                                            level=0.95, method=answer.interval_method)
         notes = list(answer.notes)
+        period = None
+        if col in periods and req.passages_per_year is not None:
+            assert first.design_point is not None
+            period = periods[col].period
+            centre = {name: float(u) for name, u in zip(inputs.names, first.design_point,
+                                                         strict=True) if name in STATE_FEATURES}
+            if centre and math.hypot(*centre.values()) > 1.0:
+                shifted = period_probabilities(
+                    _prediction_fields(model), inputs, [col], log_limits, sigma_e,
+                    req.passages_per_year * req.years, state_centre=centre)[col].period
+                if not 0.9 * shifted <= period <= shifted / 0.9:
+                    notes.append(f"period: the quadrature centred at the mean state gives "
+                                 f"{period:.3e}, centred at the design point's state "
+                                 f"{shifted:.3e}; the larger is reported")
+                period = max(period, shifted)
         in_domain = None if point is None else inputs.in_box(point, low, high)
         if in_domain is False:
             notes.append("the design point lies outside the validated domain: the tail rests "
@@ -344,7 +358,7 @@ def compute_reliability(rt: Runtime, req: ReliabilityIn) -> ReliabilityOut:
                 name: float(a * a) for name, a in zip(inputs.names, alpha, strict=True)},
             form_reliability_index=first.reliability_index if first.converged else None,
             converged=answer.converged,
-            period=_period(criterion, periods[col].period, req) if col in periods else None,
+            period=None if period is None else _period(criterion, period, req),
             notes=notes, elapsed_s=time.perf_counter() - t0,
         ))
     system = None
