@@ -164,7 +164,7 @@ def make_marginal(name: str, dist: Dist, physical: Range) -> Marginal | float:
         except InvalidInput as exc:
             raise InvalidInput(f"{where}.{exc.detail}") from None
         kind = "lognormal"
-        low, high = lo, hi
+        low, high = max(lo, 0.0), hi  # a lognormal is positive whatever the range
     else:
         kind, loc, scale = "normal", dist.mean, dist.std
         low, high = lo, hi
