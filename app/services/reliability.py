@@ -472,8 +472,9 @@ def compute_speed_limits(rt: Runtime, bridge_id: str, passages_per_year: float
     notes = [f"speeds from {first:g} to {last:g} km/h, the model's validated range in steps of "
              f"{SPEED_STEP_KMH:g}; speed fixed per step, E and damping from the bridge's "
              "inspected state, car-body mass Uniform(40, 48) t; a null index is a probability "
-             "of 0 or 1 in double precision; comfort criteria have no target and do not "
-             "govern"]
+             "of 0 or 1 in double precision, and an index above 8 (P < 6e-16) is beyond what "
+             "the quadrature resolves: read it as 'more than 8'; comfort criteria have no "
+             "target and do not govern"]
     return SpeedLimitsOut(
         bridge_id=bridge_id, passages_per_year=passages_per_year, years=1.0,
         speeds_kmh=[float(v) for v in speeds],
