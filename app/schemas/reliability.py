@@ -167,7 +167,10 @@ class SensitivityIn(StrictModel):
         default_factory=dict, description=_VARIABLES
     )
     include_irregularity_scatter: bool = True
-    n_samples: int = Field(8192, ge=256, le=131_072, description="Base sample size N.")
+    n_samples: int = Field(
+        8192, ge=256, le=131_072,
+        description="Base sample size N; N x (variables + 2) evaluations, capped by settings.",
+    )
     n_bootstrap: int = Field(200, ge=20, le=2000)
     seed: int | None = Field(None, ge=0, le=2**63 - 1)
 

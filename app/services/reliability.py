@@ -183,7 +183,9 @@ def estimate(
     ``auto`` chooses from. Importance sampling draws from a mixture around the design point
     and every distinct region found. Sampling methods run on ``g``.
     """
-    found, n_search = methods.search_surface(g, dim, rng, n_directions=2000, n_radii=30)
+    # 2000 directions x 30 radii with the default budget, fewer with a small one
+    n_directions = int(min(2000, max(50, max_evaluations // 100)))
+    found, n_search = methods.search_surface(g, dim, rng, n_directions=n_directions, n_radii=30)
     first = methods.form(precise, dim, starts=found)
     first.n_evaluations += n_search
     assert first.design_point is not None
@@ -401,6 +403,11 @@ def compute_sensitivity(rt: Runtime, req: SensitivityIn) -> SensitivityOut:
                                  req.include_irregularity_scatter)
     if inputs.dim == 0:
         raise InvalidInput("variables: every input is fixed; nothing is random")
+    rows = req.n_samples * (inputs.dim + 2)
+    cap = rt.settings.max_exceedance_samples
+    if rows > cap:
+        raise InvalidInput(f"n_samples: {req.n_samples} x (variables + 2) = {rows} surrogate "
+                           f"evaluations, above the allowed maximum {cap}")
     g = SurrogateLimitState(model, inputs, model.outputs.index(req.response), 1.0)
     result = sobol_indices(lambda u: np.exp(g.log_response(u)), inputs.dim, req.n_samples,
                            np.random.default_rng(req.seed), n_bootstrap=req.n_bootstrap)
