@@ -51,7 +51,7 @@ _MAX_MESSAGE = 300
 #: Largest difference (log scale, 1) allowed between the float32 bulk graph and the model.
 BULK_TOLERANCE = 1e-4
 #: Rows per onnxruntime run of a bulk prediction, and the threads running them.
-BULK_CHUNK_ROWS = 65_536
+BULK_CHUNK_ROWS = 32_768
 BULK_THREADS = min(4, os.cpu_count() or 1)
 _BULK_POOL = ThreadPoolExecutor(max_workers=BULK_THREADS, thread_name_prefix="bulk-onnx")
 
