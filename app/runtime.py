@@ -3,17 +3,24 @@
 from __future__ import annotations
 
 import asyncio
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import ParamSpec, TypeVar
 
+from fastapi.concurrency import run_in_threadpool
 from sqlalchemy import Engine
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.errors import NotFound
 from app.jobs import JobRunner
+from app.memory import release_memory
 from app.registry import ModelRegistry
 from app.schemas.bridges import BridgeOut
 from app.settings import Settings
 from app.writer import PassageWriter
+
+P = ParamSpec("P")
+T = TypeVar("T")
 
 
 @dataclass
@@ -41,3 +48,12 @@ class Runtime:
             return self.bridges[bridge_id]
         except KeyError:
             raise NotFound(f"bridge {bridge_id!r} not found") from None
+
+    async def run_query(self, compute: Callable[P, T], *args: P.args, **kwargs: P.kwargs) -> T:
+        """Run a sampling query off the event loop, at most ``exceedance_slots`` at once,
+        then give the freed heap back to the OS."""
+        async with self.exceedance_slots:
+            try:
+                return await run_in_threadpool(compute, *args, **kwargs)
+            finally:
+                await run_in_threadpool(release_memory)

@@ -5,10 +5,8 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Path, Query
-from fastapi.concurrency import run_in_threadpool
 
 from app.deps import RuntimeDep
-from app.memory import release_memory
 from app.schemas.bridges import BRIDGE_ID_PATTERN
 from app.schemas.common import ERROR_RESPONSES
 from app.schemas.reliability import (
@@ -30,18 +28,13 @@ router = APIRouter(tags=["reliability"], responses=ERROR_RESPONSES)
 @router.post("/v1/reliability")
 async def reliability(data: ReliabilityIn, rt: RuntimeDep) -> ReliabilityOut:
     """P(criterion exceeded) per passage and over a period, by the method asked for."""
-    async with rt.exceedance_slots:
-        try:
-            return await run_in_threadpool(compute_reliability, rt, data)
-        finally:
-            await run_in_threadpool(release_memory)
+    return await rt.run_query(compute_reliability, rt, data)
 
 
 @router.post("/v1/sensitivity")
 async def sensitivity(data: SensitivityIn, rt: RuntimeDep) -> SensitivityOut:
     """Sobol first-order and total indices of one passage's response."""
-    async with rt.exceedance_slots:
-        return await run_in_threadpool(compute_sensitivity, rt, data)
+    return await rt.run_query(compute_sensitivity, rt, data)
 
 
 @router.get("/v1/bridges/{bridge_id}/speed-limits", tags=["bridges"])
@@ -53,5 +46,4 @@ async def speed_limits(
     ] = 36_500.0,
 ) -> SpeedLimitsOut:
     """Highest speed (5 km/h steps) at which each criterion meets its 1-year EN 1990 target."""
-    async with rt.exceedance_slots:
-        return await run_in_threadpool(compute_speed_limits, rt, bridge_id, passages_per_year)
+    return await rt.run_query(compute_speed_limits, rt, bridge_id, passages_per_year)

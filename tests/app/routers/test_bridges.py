@@ -110,6 +110,11 @@ def test_patch_section_properties(client: TestClient) -> None:
     ("span_m", 250, "Input should be in (0, 200]"),
     ("elastic_modulus_pa", 1e9, "Input should be in (1e+09, 1e+12]"),
     ("damping_ratio", 0.2, "Input should be in [0, 0.2)"),
+    ("elastic_modulus_std_pa", 0, "Input should be in (0, 1e+11]"),
+    ("elastic_modulus_std_pa", -1e9, "Input should be in (0, 1e+11]"),
+    ("elastic_modulus_std_pa", 1.5e11, "Input should be in (0, 1e+11]"),
+    ("damping_ratio_std", 0, "Input should be in (0, 0.05]"),
+    ("damping_ratio_std", 0.06, "Input should be in (0, 0.05]"),
 ])
 def test_section_out_of_range_is_422_naming_field_and_range(
     client: TestClient, field: str, value: float, message: str
@@ -117,6 +122,7 @@ def test_section_out_of_range_is_422_naming_field_and_range(
     resp = client.post("/v1/bridges", json={**NEW, field: value}, headers=ADMIN)
     assert resp.status_code == 422
     assert resp.json()["detail"] == f"{field}: {message}"
+    assert resp.json()["fields"][0]["field"] == field
     if field != "span_m":
         resp = client.patch("/v1/bridges/paper-23m", json={field: value}, headers=ADMIN)
         assert resp.status_code == 422
@@ -274,25 +280,6 @@ def test_create_with_std_keeps_the_values_sent(client: TestClient) -> None:
     assert resp.status_code == 201, resp.text
     assert (resp.json()["elastic_modulus_std_pa"], resp.json()["damping_ratio_std"]) == (
         1e11, 0.05)
-
-
-@pytest.mark.parametrize(("field", "value", "message"), [
-    ("elastic_modulus_std_pa", 0, "Input should be in (0, 1e+11]"),
-    ("elastic_modulus_std_pa", -1e9, "Input should be in (0, 1e+11]"),
-    ("elastic_modulus_std_pa", 1.5e11, "Input should be in (0, 1e+11]"),
-    ("damping_ratio_std", 0, "Input should be in (0, 0.05]"),
-    ("damping_ratio_std", 0.06, "Input should be in (0, 0.05]"),
-])
-def test_std_out_of_range_is_422_naming_field_and_range(
-    client: TestClient, field: str, value: float, message: str
-) -> None:
-    resp = client.post("/v1/bridges", json={**NEW, field: value}, headers=ADMIN)
-    assert resp.status_code == 422
-    assert resp.json()["detail"] == f"{field}: {message}"
-    assert resp.json()["fields"][0]["field"] == field
-    resp = client.patch("/v1/bridges/paper-23m", json={field: value}, headers=ADMIN)
-    assert resp.status_code == 422
-    assert resp.json()["detail"] == f"{field}: {message}"
 
 
 @pytest.mark.parametrize(("field", "mean_name", "mean", "std", "message"), [
