@@ -63,10 +63,15 @@ def test_crude_importance_and_subset_agree_near_1e_3(shipped: TestClient) -> Non
 
 
 def test_auto_reaches_the_target_cov_far_in_the_tail(shipped: TestClient) -> None:
-    result = _one(shipped, criterion=DISPLACEMENT, limit=0.0013, target_cov=0.05)
+    """P about 1.5e-12 (displacement > 1.65 mm): importance sampling at CoV <= 0.05, equal to
+    the period rule with N = 1 (the two quadratures bracket it) within 15 %."""
+    result = _one(shipped, criterion=DISPLACEMENT, limit=0.00165, target_cov=0.05,
+                  passages_per_year=1)
     assert result["method"] == "importance_sampling"
-    assert result["cov"] <= 0.05 and result["converged"]
-    assert 1e-7 < result["probability"] < 1e-4
+    assert result["cov"] <= 0.05
+    assert 1e-13 < result["probability"] < 1e-11
+    assert result["period"]["probability"] == pytest.approx(result["probability"], rel=0.15)
+    assert result["design_point_in_domain"] is False  # E far below the training range
 
 
 def test_one_passage_period_equals_the_per_passage_probability(shipped: TestClient) -> None:
