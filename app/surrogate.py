@@ -15,8 +15,9 @@ float64 ``[N, k]`` tensors in card output order:
 Sampling-heavy queries (exceedance, reliability, sensitivity) run :meth:`Surrogate.predict_bulk`:
 the same graph in single precision (initializers and tensor types converted at load time,
 2-3x faster in onnxruntime, whose float64 ``Tanh`` is scalar), only the outputs asked for, in
-chunks over a few threads. At load it must agree with the float64 graph within
-:data:`BULK_TOLERANCE` on the log scale over the validated box, else bulk queries use float64.
+chunks over a few threads. Built at the first bulk query, it must agree with the float64 graph
+within :data:`BULK_TOLERANCE` on the log scale over the validated box, else bulk queries use
+float64.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import json
 import logging
 import math
 import os
+import threading
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -435,7 +437,10 @@ class Surrogate:
             raise InvalidModel(f"{onnx_path}: onnxruntime cannot load it ({exc})") from exc
         self._check_signature(onnx_path)
         self.warm()
-        self._bulk = self._single_precision_session(data, opts)
+        self._graph, self._options = data, opts
+        self._bulk_lock = threading.Lock()
+        self._bulk_checked = False
+        self._bulk: ort.InferenceSession | None = None
 
     @property
     def model_id(self) -> str:
@@ -523,6 +528,10 @@ class Surrogate:
         Rows run in chunks of :data:`BULK_CHUNK_ROWS` on :data:`BULK_THREADS` threads.
         """
         names = [getattr(self.card.onnx.outputs, f) for f in fields]
+        with self._bulk_lock:  # built and checked at the first bulk query, not at load
+            if not self._bulk_checked:
+                self._bulk = self._single_precision_session(self._graph, self._options)
+                self._bulk_checked = True
         session, dtype = ((self._bulk, np.float32) if self._bulk is not None
                           else (self._session, np.float64))
         feed = np.ascontiguousarray(x, dtype=dtype)

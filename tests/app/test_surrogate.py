@@ -142,7 +142,7 @@ def test_bulk_predictions_are_the_float64_ones_in_single_precision(
     assert len(x) > 3 * BULK_CHUNK_ROWS
     exact = model.predict(x)
     bulk = model.predict_bulk(x, ["expected", "log_location", "log_scale_passage", "log_scale"])
-    assert model._bulk is not None, "the float32 graph passed its load-time check"
+    assert model._bulk is not None, "the float32 graph passed its check"
     for name in ("log_location", "log_scale_passage", "log_scale"):
         assert bulk[name].dtype == np.float64 and bulk[name].shape == exact.expected.shape
         assert np.max(np.abs(bulk[name] - getattr(exact, name))) <= BULK_TOLERANCE, name
