@@ -37,13 +37,15 @@ from app.services.reliability import SurrogateLimitState, build_inputs  # noqa: 
 from app.settings import Settings  # noqa: E402
 
 HEADING = "## Reliability (issue 9)"
-NOTES = """The 1e6 crude Monte Carlo misses its 0.3 s: one million rows of the shipped graph take
-0.44 s in onnxruntime even in single precision on these 2 cores (float64: 1.7 s, its `Tanh` is
-scalar; profile: the 44-unit tanh layer 0.19 s, each of the eight element-wise (n, 6) ops about
-0.045 s), drawing 5e6 standard normals 0.14 s and mapping them to the physical inputs 0.28 s
-(the truncated damping needs `ndtr` and `ndtri`). Before this issue the same 1e6 through the
-float64 graph took 2.7 s. The rare-event answers do not need crude sampling: `auto` reaches
-P = 4e-9 at CoV 0.08 with 6e4 evaluations, most of them the directional search."""
+NOTES = """The 1e6 crude Monte Carlo misses its 0.3 s by a factor of about 3. One million rows of
+the shipped graph take 0.44 s in onnxruntime even in single precision on these 2 cores (float64:
+1.7 s, its `Tanh` is scalar; profile: the 44-unit tanh layer 0.19 s, each of the eight
+element-wise (n, 6) ops about 0.045 s); drawing 5e6 standard normals takes 0.14 s and mapping
+them to the physical inputs 0.28 s (the truncated damping needs `ndtr` and `ndtri`). The
+reliability method on the float64 graph took 2.7 s for the same 1e6 points; `/v1/exceedance`
+stays at about 1 s (1.01 s in the issue-8 section), the float32 graph gaining what the exact
+truncated-marginal mapping costs. The rare-event answers do not need crude sampling: `auto`
+reaches P = 4e-9 at CoV 0.08 with 6e4 evaluations, most of them the directional search."""
 FIGURE = REPO / "docs" / "figures" / "reliability" / "beta_vs_speed.png"
 ADMIN = {"X-API-Key": "bench"}
 BRIDGE = "paper-23m"
