@@ -141,13 +141,17 @@ def _figure(curves: dict[float, dict]) -> None:
                    label=f"target {curve['target_reliability_index']} (1 year)")
         ax.set_title(f"{name} > {curve['limit']:.4g}")
         ax.set_ylabel("one-year reliability index beta")
-        ax.set_ylim(0.0, 8.0)  # above 8 (P < 6e-16) the quadrature does not resolve beta
+        # above 8 (P < 6e-16) the quadrature does not resolve beta: shaded, not hidden
+        ax.axhspan(8.0, 16.0, color="0.85", zorder=0)
+        ax.text(0.02, 0.96, "beta > 8: not resolved (P < 6e-16)", transform=ax.transAxes,
+                fontsize=8, va="top", color="0.35")
+        ax.set_ylim(0.0, 16.0)
         ax.grid(alpha=0.3)
     for ax in axes[2:]:
         ax.set_xlabel("speed, km/h")
-    axes[0].legend(fontsize=8)
-    fig.suptitle("Paper's 23.1 m bridge, 36 500 passages a year, damping 2 % (std 0.3 %); "
-                 "beta > 8 not shown (not resolved)")
+    axes[1].legend(fontsize=8, loc="lower left")
+    fig.suptitle("Paper's 23.1 m bridge, 36 500 passages a year, damping 2 % (std 0.3 %), "
+                 "E std 2.76 GPa")
     FIGURE.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(FIGURE, dpi=110)
 
