@@ -79,6 +79,48 @@ def _grid(
     return nodes, weights
 
 
+def _points(
+    inputs: InputModel, state_centre: Mapping[str, float] | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Standard points ``(n_s * n_x, n_random)`` of the state rule times the passage rule
+    (state-major), with the state and passage weights."""
+    random = inputs.random_features
+    state = [n for n in random if n in STATE_FEATURES]
+    passage = [n for n in random if n not in STATE_FEATURES]
+    centre = None if state_centre is None else np.array([state_centre[n] for n in state])
+    s_nodes, s_weights = _grid(state, centre)
+    x_nodes, x_weights = _grid(passage)
+    n_s, n_x = len(s_weights), len(x_weights)
+    u = np.empty((n_s * n_x, len(random)))
+    for j, name in enumerate(random):
+        if name in state:
+            u[:, j] = np.repeat(s_nodes[:, state.index(name)], n_x)
+        else:
+            u[:, j] = np.tile(x_nodes[:, passage.index(name)], n_s)
+    return u, s_weights, x_weights
+
+
+def any_exceedance_per_passage(
+    predict: Predict, inputs: InputModel, columns: Sequence[int],
+    log_limits: Mapping[int, float],
+) -> float:
+    """P that one passage exceeds at least one limit, the criteria's scatters independent
+    given the inputs: :math:`E_x[1 - \\prod_i \\Phi((\\ln L_i - \\mu_i)/\\sigma_i)]`.
+
+    ``predict(x)`` returns :math:`\\mu` and the lumped :math:`\\sigma`. The criteria share the
+    irregularity sample, so their scatters are positively correlated in truth, and this
+    estimate lies between the simple bounds, nearer the upper one.
+    """
+    u, s_weights, x_weights = _points(inputs)
+    mu, sigma = predict(inputs.feature_matrix(u))
+    log_safe = np.zeros(len(u))
+    for col in columns:
+        score = (log_limits[col] - mu[:, col]) / np.maximum(sigma[:, col], _MIN_SCATTER)
+        log_safe += special.log_ndtr(score)
+    weights = np.outer(s_weights, x_weights).ravel()
+    return float(np.clip((-np.expm1(log_safe) * weights).sum(), 0.0, 1.0))
+
+
 def period_probabilities(
     predict: Predict,
     inputs: InputModel,
@@ -94,19 +136,8 @@ def period_probabilities(
     ``state_centre`` (standard coordinates of the state features, e.g. a design point's)
     moves the state rule there (:func:`_grid`).
     """
-    random = inputs.random_features
-    state = [n for n in random if n in STATE_FEATURES]
-    passage = [n for n in random if n not in STATE_FEATURES]
-    centre = None if state_centre is None else np.array([state_centre[n] for n in state])
-    s_nodes, s_weights = _grid(state, centre)
-    x_nodes, x_weights = _grid(passage)
+    u, s_weights, x_weights = _points(inputs, state_centre)
     n_s, n_x = len(s_weights), len(x_weights)
-    u = np.empty((n_s * n_x, len(random)))
-    for j, name in enumerate(random):
-        if name in state:
-            u[:, j] = np.repeat(s_nodes[:, state.index(name)], n_x)
-        else:
-            u[:, j] = np.tile(x_nodes[:, passage.index(name)], n_s)
     mu, sigma_a = predict(inputs.feature_matrix(u))
     out: dict[int, PeriodResult] = {}
     for col in columns:

@@ -124,12 +124,18 @@ class CriterionReliability(BaseModel):
 
 
 class SystemReliability(BaseModel):
-    """That any criterion is exceeded: simple bounds (max <= P <= sum), as the passage
-    scatters of different criteria are not modelled jointly."""
+    """That one passage exceeds any criterion: the simple bounds (max <= P <= sum) and an
+    estimate with the criteria's scatters independent given the inputs (the surrogate does not
+    model them jointly; they share the irregularity sample, so the truth lies nearer the lower
+    bound)."""
 
+    probability: float = Field(
+        description="Quadrature of E_x[1 - prod_i P(criterion i safe | x)] (independent "
+        "scatters given the inputs)."
+    )
     probability_lower: float
     probability_upper: float
-    reliability_index: float | None = Field(description="From the upper bound.")
+    reliability_index: float | None = Field(description="Of `probability`.")
     period_probability_lower: float | None
     period_probability_upper: float | None
 

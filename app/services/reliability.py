@@ -22,7 +22,11 @@ from app.limits import limit_basis_for
 from app.reliability import methods
 from app.reliability.inputs import InputModel
 from app.reliability.marginals import Dist, Marginal, make_marginal
-from app.reliability.period import STATE_FEATURES, period_probabilities
+from app.reliability.period import (
+    STATE_FEATURES,
+    any_exceedance_per_passage,
+    period_probabilities,
+)
 from app.reliability.sensitivity import sobol_indices
 from app.reliability.targets import target_reliability_index
 from app.runtime import Runtime
@@ -251,12 +255,15 @@ def _period(criterion: str, probability: float, req: ReliabilityIn) -> PeriodOut
     )
 
 
-def _prediction_fields(model: Surrogate) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
-    """``x -> (mu, sigma_a)`` of every output."""
+def _prediction_fields(
+    model: Surrogate, lumped: bool = False
+) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """``x -> (mu, sigma_a)`` of every output; ``(mu, sigma)`` with ``lumped``."""
+    scale = "log_scale" if lumped else "log_scale_passage"
 
     def predict(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        fields = model.predict_bulk(x, ("log_location", "log_scale_passage"))
-        return fields["log_location"], fields["log_scale_passage"]
+        fields = model.predict_bulk(x, ("log_location", scale))
+        return fields["log_location"], fields[scale]
     return predict
 
 
@@ -366,11 +373,13 @@ def compute_reliability(rt: Runtime, req: ReliabilityIn) -> ReliabilityOut:
     system = None
     if req.criterion == "all" and results:
         probs = [r.probability for r in results]
-        upper = min(1.0, sum(probs))
+        any_p = any_exceedance_per_passage(_prediction_fields(model, lumped=True), inputs,
+                                           list(log_limits), log_limits)
         period_probs = [r.period.probability for r in results if r.period is not None]
         system = SystemReliability(
-            probability_lower=max(probs), probability_upper=upper,
-            reliability_index=methods.reliability_index(upper),
+            probability=any_p, probability_lower=max(probs),
+            probability_upper=min(1.0, sum(probs)),
+            reliability_index=methods.reliability_index(any_p),
             period_probability_lower=max(period_probs) if period_probs else None,
             period_probability_upper=min(1.0, sum(period_probs)) if period_probs else None,
         )

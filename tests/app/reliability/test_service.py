@@ -139,8 +139,13 @@ def test_all_criteria_and_the_system_bounds(shipped: TestClient) -> None:
     names = [r["criterion"] for r in body["results"]]
     assert names == list(MODEL.outputs)
     probs = [r["probability"] for r in body["results"]]
-    assert body["system"]["probability_lower"] == max(probs)
-    assert body["system"]["probability_upper"] == pytest.approx(min(1.0, sum(probs)))
+    system = body["system"]
+    assert system["probability_lower"] == max(probs)
+    assert system["probability_upper"] == pytest.approx(min(1.0, sum(probs)))
+    # the independent-scatter estimate lies inside the bounds (the quadrature and the sampled
+    # per-criterion probabilities differ by their CoV, 5 %)
+    assert 0.9 * system["probability_lower"] <= system["probability"] <= \
+        1.1 * system["probability_upper"]
     by_name = {r["criterion"]: r for r in body["results"]}
     uls = by_name["max_wheel_unloading_rate"]["period"]
     assert uls["limit_state_class"] == "ULS" and uls["target_reliability_index"] == 4.7
