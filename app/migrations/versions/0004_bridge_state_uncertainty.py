@@ -9,7 +9,7 @@ Values are copied here on purpose: a migration must not change when app code doe
 
 Revision ID: 0004
 Revises: 0003
-Create Date: 2026-12-17
+Create Date: 2026-12-16
 
 """
 
@@ -25,7 +25,7 @@ branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
 #: std column: (mean column, coefficient of variation, server default = the paper bridge's
-#: std), as in app/schemas/bridges.py on 2026-12-17.
+#: std), as in app/schemas/bridges.py on 2026-12-16.
 STDS = {
     "elastic_modulus_std_pa": ("elastic_modulus_pa", 0.08, 2.76e9),
     "damping_ratio_std": ("damping_ratio", 0.15, 0.003),
