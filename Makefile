@@ -39,7 +39,8 @@ PAPER := models/paper-23m/datasets
 GEN := $(BIN)/python -m simcore generate --workers 2
 PAPER_MODEL_DESCRIPTION := Default predictive surrogate of the paper's 23.1 m bridge: per output a lognormal single-passage distribution (physics-normalised power law plus Bayesian-regularised tanh networks: 10 neurons for the mean of the bridge responses, 3 for the vehicle indices, 2 for each log-variance), trained on 1600 of 2000 envelope-plan car31 passages (German low interference, 1-80 m), surrogate error and metrics from the other 400, gated on 300 fresh envelope passages; feature ranges are the sampling envelope.
 paper-model: install
-	rm -f $(PAPER)/*-seed*.csv $(PAPER)/*-seed*.json $(PAPER)/worst-points.json
+	rm -f $(PAPER)/*-seed*.csv $(PAPER)/*-seed*.json $(PAPER)/worst-points.json models/paper-23m/streams/*
+	mkdir -p models/paper-23m/streams
 	$(GEN) --plan envelope --n-samples 2000 --seed 1 --out $(PAPER)/envelope-n2000-seed1.csv
 	$(GEN) --plan table3 --n-samples 100 --seed 101 --out $(PAPER)/table3-n100-seed101.csv
 	$(GEN) --plan table3 --n-samples 600 --seed 301 --out $(PAPER)/table3-n600-seed301.csv
@@ -56,5 +57,8 @@ paper-model: install
 	$(BIN)/python -m simcore export .venv/paper-23m-v1.pkl --bridge-id paper-23m --version 1 --models-dir models \
 		--gate-dataset $(PAPER)/envelope-n300-seed102.csv --description "$(PAPER_MODEL_DESCRIPTION)"
 	$(GEN) --plan table3 --n-samples 2000 --seed 0 --out $(PAPER)/table3-n2000-seed0.csv
+	$(BIN)/python -m simcore stream --n 200 --seed 401 --e-factor 1.0 --workers 2 --out models/paper-23m/streams/healthy-n200-seed401.jsonl
+	$(BIN)/python -m simcore stream --n 200 --seed 402 --e-factor 0.9 --workers 2 --out models/paper-23m/streams/e090-n200-seed402.jsonl
+	$(BIN)/python -m simcore stream --n 200 --seed 403 --e-factor 0.85 --workers 2 --out models/paper-23m/streams/e085-n200-seed403.jsonl
 	$(BIN)/python -m simcore study --dataset $(PAPER)/table3-n2000-seed0.csv --fresh $(PAPER)/table3-n100-seed101.csv \
 		--scatter $(PAPER)/scatter-n20-seed0.csv --out-dir docs/figures/surrogate --workers 2

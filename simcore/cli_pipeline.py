@@ -109,6 +109,22 @@ def cmd_generate(args: argparse.Namespace) -> dict[str, Any]:
     return result.to_dict()
 
 
+def cmd_stream(args: argparse.Namespace) -> dict[str, Any]:
+    """Simulate a monitoring stream of passage requests with measured responses."""
+    from simcore.config import ConfigError, load_config
+    from simcore.stream import write_stream
+
+    base = _load_json(args.config)
+    if args.config:
+        try:
+            load_config(args.config)
+        except ConfigError as exc:
+            raise ValueError(str(exc)) from exc
+    return write_stream(base, args.n, args.seed, args.e_factor, Path(args.out),
+                        bridge_id=args.bridge_id, workers=args.workers,
+                        progress_bar=not args.no_progress)
+
+
 def cmd_train(args: argparse.Namespace) -> dict[str, Any]:
     """Train the predictive surrogate; print held-out metrics; save the bundle."""
     from simcore.surrogate.training import train_surrogate
@@ -238,6 +254,19 @@ def add_pipeline_commands(subparsers: argparse._SubParsersAction) -> None:
     gen.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
     gen.add_argument("--no-progress", action="store_true", help="no progress bar")
     gen.set_defaults(func=dispatch, pipeline_handler=cmd_generate)
+
+    stream = subparsers.add_parser(
+        "stream", help="monitoring stream: passage requests with measured responses")
+    stream.add_argument("config", nargs="?", help="partial passage config JSON (the bridge)")
+    stream.add_argument("--n", type=int, required=True, help="passages")
+    stream.add_argument("--seed", type=int, default=0)
+    stream.add_argument("--e-factor", type=float, default=1.0,
+                        help="true E / the config's E (1: healthy, 0.9: 10 %% loss)")
+    stream.add_argument("--bridge-id", default="paper-23m")
+    stream.add_argument("--out", required=True, help="JSONL of passage requests")
+    stream.add_argument("--workers", type=int, help="local processes (default: all cores)")
+    stream.add_argument("--no-progress", action="store_true", help="no progress bar")
+    stream.set_defaults(func=dispatch, pipeline_handler=cmd_stream)
 
     train = subparsers.add_parser("train", help="train the predictive surrogate")
     train.add_argument("dataset")
