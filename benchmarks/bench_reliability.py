@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -28,13 +27,12 @@ from fastapi.testclient import TestClient
 from matplotlib.figure import Figure
 from report import replace_section
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from app.main import create_app
+from app.reliability import methods
+from app.services.reliability import SurrogateLimitState, build_inputs
+from app.settings import Settings
 
-from app.main import create_app  # noqa: E402
-from app.reliability import methods  # noqa: E402
-from app.services.reliability import SurrogateLimitState, build_inputs  # noqa: E402
-from app.settings import Settings  # noqa: E402
+REPO = Path(__file__).resolve().parents[1]
 
 HEADING = "## Reliability (issue 9)"
 NOTES = """The 1e6 crude Monte Carlo misses its 0.3 s by a factor of about 3. One million rows of

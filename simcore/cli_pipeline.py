@@ -44,6 +44,25 @@ def _load_json(path: str | None) -> dict[str, Any]:
     return data
 
 
+def _checked_config(path: str | None) -> dict[str, Any]:
+    """The partial passage config at ``path`` (``{}`` without one), validated by simcore.
+
+    Raises
+    ------
+    ValueError
+        Not a JSON object, or a key outside its allowed range (the message names it).
+    """
+    from simcore.config import ConfigError, load_config
+
+    base = _load_json(path)
+    if path:
+        try:
+            load_config(path)
+        except ConfigError as exc:
+            raise ValueError(str(exc)) from exc
+    return base
+
+
 def _envelope(items: Sequence[str]) -> dict[str, tuple[float, float]]:
     envelope = dict(DEFAULT_ENVELOPE)
     for item in items:
@@ -81,15 +100,9 @@ def _columns(text: str, choices: dict[str, tuple[str, ...]] | None = None) -> li
 
 def cmd_generate(args: argparse.Namespace) -> dict[str, Any]:
     """Run (or resume) a Monte-Carlo campaign."""
-    from simcore.config import ConfigError, load_config
     from simcore.montecarlo.campaign import run_campaign
 
-    base = _load_json(args.config)
-    if args.config:
-        try:
-            load_config(args.config)
-        except ConfigError as exc:
-            raise ValueError(str(exc)) from exc
+    base = _checked_config(args.config)
     spec = PlanSpec(
         args.plan,
         args.n_samples,
@@ -111,17 +124,10 @@ def cmd_generate(args: argparse.Namespace) -> dict[str, Any]:
 
 def cmd_stream(args: argparse.Namespace) -> dict[str, Any]:
     """Simulate a monitoring stream of passage requests with measured responses."""
-    from simcore.config import ConfigError, load_config
     from simcore.stream import write_stream
 
-    base = _load_json(args.config)
-    if args.config:
-        try:
-            load_config(args.config)
-        except ConfigError as exc:
-            raise ValueError(str(exc)) from exc
-    return write_stream(base, args.n, args.seed, args.e_factor, Path(args.out),
-                        bridge_id=args.bridge_id, workers=args.workers,
+    return write_stream(_checked_config(args.config), args.n, args.seed, args.e_factor,
+                        Path(args.out), bridge_id=args.bridge_id, workers=args.workers,
                         progress_bar=not args.no_progress)
 
 

@@ -342,14 +342,23 @@ def search_surface(
     r_hit, g_hit = radii[first], values[np.arange(n_directions), first]
     distance = previous_r + (r_hit - previous_r) * previous_g / (previous_g - g_hit)
     distance[~hit] = np.inf
-    kept: list[np.ndarray] = []
+    order = [i for i in np.argsort(distance) if math.isfinite(distance[i])]
+    points = distinct_directions([directions[i] * distance[i] for i in order], min_angle_deg)
+    return points[:n_points], values.size + 1
+
+
+def distinct_directions(points: Sequence[np.ndarray], min_angle_deg: float) -> list[np.ndarray]:
+    """``points`` without those within ``min_angle_deg`` of the direction of an earlier one
+    (and without the origin), order kept."""
     cos_min = math.cos(math.radians(min_angle_deg))
-    for i in np.argsort(distance):
-        if not math.isfinite(distance[i]) or len(kept) == n_points:
-            break
-        if all(float(directions[i] @ (k / np.linalg.norm(k))) < cos_min for k in kept):
-            kept.append(directions[i] * distance[i])
-    return kept, values.size + 1
+    kept: list[np.ndarray] = []
+    units: list[np.ndarray] = []
+    for p in points:
+        norm = float(np.linalg.norm(p))
+        if norm > 0.0 and all(float(p @ k) / norm < cos_min for k in units):
+            kept.append(p)
+            units.append(p / norm)
+    return kept
 
 
 def importance_sampling(

@@ -163,18 +163,6 @@ def _subset_level_size(target_cov: float, max_evaluations: int) -> int:
     return int(min(max(2000, 60.0 / target_cov**2), max(1000, max_evaluations // 12)))
 
 
-def _distinct(points: list[np.ndarray], min_angle_deg: float = 25.0) -> np.ndarray:
-    """``points`` without those within ``min_angle_deg`` of an earlier one, as ``(K, d)``."""
-    cos_min = math.cos(math.radians(min_angle_deg))
-    kept: list[np.ndarray] = []
-    for p in points:
-        norm = float(np.linalg.norm(p))
-        if norm > 0 and all(float(p @ k) / (norm * float(np.linalg.norm(k))) < cos_min
-                            for k in kept):
-            kept.append(p)
-    return np.asarray(kept if kept else points[:1])
-
-
 def estimate(
     precise: methods.LimitState, g: methods.LimitState, dim: int, method: str,
     target_cov: float, max_evaluations: int, rng: np.random.Generator,
@@ -193,7 +181,8 @@ def estimate(
     first = methods.form(precise, dim, starts=found)
     first.n_evaluations += n_search
     assert first.design_point is not None
-    centres = _distinct([first.design_point, *found])
+    centres = np.asarray(methods.distinct_directions([first.design_point, *found], 25.0)
+                         or [first.design_point])
     if method == "form":
         return first, first
     if method == "sorm":
