@@ -31,6 +31,7 @@ from scipy import special
 
 from app.errors import InvalidInput, OutOfDomain
 from app.limits import limit_basis_for
+from app.monitoring.residuals import standardised_residual
 from app.schemas.bridges import BridgeOut
 from app.schemas.passages import PassageIn, ResponseValue
 from app.surrogate import Prediction, Surrogate
@@ -71,6 +72,8 @@ class Evaluation:
     verdict_reason: str
     in_domain: bool
     warnings: list[str]
+    anomalies: list[str]
+    monitored: bool
 
 
 def feature_row(req: PassageIn, bridge: BridgeOut, model: Surrogate) -> dict[str, float]:
@@ -174,6 +177,7 @@ def evaluate(
     models: Sequence[Surrogate],
     warning_level: float,
     quantile: float,
+    anomaly_z: float = 4.0,
 ) -> list[Evaluation]:
     """Evaluate passages; rows sharing a model run in one ONNX call.
 
@@ -186,14 +190,23 @@ def evaluate(
     quantile
         Characteristic quantile q of one passage's response (setting
         ``CHARACTERISTIC_QUANTILE``).
+    anomaly_z
+        A measured response with ``|z|`` above it is an anomaly (setting ``ANOMALY_Z``).
 
     Raises
     ------
     OutOfDomain
         A request with ``strict=true`` has an input outside the validated range.
     InvalidInput
-        The model gives no finite prediction at a request's inputs (far outside its domain).
+        The model gives no finite prediction at a request's inputs (far outside its domain),
+        or a measured response is not one of the model's outputs.
     """
+    for i, (req, model) in enumerate(zip(reqs, models, strict=True)):
+        unknown = sorted(set(req.measured.given() if req.measured else ()) - set(model.outputs))
+        if unknown:
+            where = f"passages[{i}]." if len(reqs) > 1 else ""
+            raise InvalidInput(f"{where}measured.{unknown[0]}: model {model.model_id} does not "
+                               f"predict it; it predicts {', '.join(model.outputs)}")
     rows = [feature_row(r, b, m) for r, b, m in zip(reqs, bridges, models, strict=True)]
     warnings = [domain_warnings(v, m) for v, m in zip(rows, models, strict=True)]
     for i, (req, warn) in enumerate(zip(reqs, warnings, strict=True)):
@@ -208,8 +221,8 @@ def evaluate(
         for k, i in enumerate(idx):
             preds[i] = _row_values(out, k)
     return [
-        _one(i, len(reqs), rows[i], preds[i], bridges[i], models[i], warnings[i],
-             warning_level, quantile)
+        _one(i, len(reqs), reqs[i], rows[i], preds[i], bridges[i], models[i], warnings[i],
+             warning_level, quantile, anomaly_z)
         for i in range(len(reqs))
     ]
 
@@ -217,6 +230,7 @@ def evaluate(
 def _one(
     index: int,
     count: int,
+    req: PassageIn,
     inputs: dict[str, float],
     pred: list[tuple[float, float, float, float]],
     bridge: BridgeOut,
@@ -224,7 +238,9 @@ def _one(
     warnings: list[str],
     warning_level: float,
     quantile: float,
+    anomaly_z: float,
 ) -> Evaluation:
+    measured = req.measured.given() if req.measured else {}
     responses = []
     for spec, (expected, mu, sigma_a, sigma) in zip(model.card.outputs, pred, strict=True):
         try:
@@ -257,6 +273,8 @@ def _one(
                 limit_basis=limit_basis_for(spec.name, bridge),
                 utilisation=dist.characteristic_value / limit if limit else None,
                 expected_utilisation=dist.value / limit if limit else None,
+                **_measured_fields(measured.get(spec.name), dist.value, mu, sigma,
+                                   bridge.sensor_noise[spec.name].model_dump()),
             )
         )
     rated = [r for r in responses if r.utilisation is not None]
@@ -272,4 +290,17 @@ def _one(
         verdict_reason=reason,
         in_domain=not warnings,
         warnings=warnings,
+        anomalies=[r.name for r in responses if r.z is not None and abs(r.z) > anomaly_z],
+        monitored=bool(measured) and not warnings and req.elastic_modulus_pa is None
+        and req.damping_ratio is None,
     )
+
+
+def _measured_fields(
+    measured: float | None, expected: float, mu: float, sigma: float, noise: dict[str, float]
+) -> dict[str, float | None]:
+    """``measured``, ``residual`` and ``z`` of one response (all ``None`` if not measured)."""
+    if measured is None:
+        return {"measured": None, "residual": None, "z": None}
+    return {"measured": measured, "residual": measured - expected,
+            "z": standardised_residual(measured, mu, sigma, noise)}

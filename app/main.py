@@ -15,7 +15,18 @@ from app.errors import install_error_handlers
 from app.jobs import JobRunner
 from app.limits_middleware import BodySizeLimit
 from app.memory import limit_arenas
-from app.routers import admin, bridges, exceedance, health, models, passages, reliability
+from app.monitoring.cusum import CusumParams
+from app.monitoring.monitor import Monitor
+from app.routers import (
+    admin,
+    bridges,
+    exceedance,
+    health,
+    models,
+    monitoring,
+    passages,
+    reliability,
+)
 from app.runtime import Runtime
 from app.services import bridges as bridge_service
 from app.services import models as model_service
@@ -32,11 +43,14 @@ def bootstrap(settings: Settings) -> Runtime:
     migrate(settings.database_url)
     engine = make_engine(settings.database_url)
     sessions = make_sessionmaker(engine)
+    monitor = Monitor(engine, CusumParams(settings.drift_reference, settings.drift_threshold,
+                                          clip=settings.anomaly_z))
     rt = Runtime(
         settings=settings,
         engine=engine,
         sessions=sessions,
-        writer=PassageWriter(engine, settings.group_commit_max_rows),
+        writer=PassageWriter(engine, settings.group_commit_max_rows, monitor),
+        monitor=monitor,
         jobs=JobRunner(settings.retrain_target, settings.database_url),
         exceedance_slots=asyncio.Semaphore(settings.max_concurrent_exceedance),
     )
@@ -51,6 +65,8 @@ def bootstrap(settings: Settings) -> Runtime:
             model_service.scan(session, settings.models_dir)
         model_service.load_active(session, rt)
         bridge_service.refresh_cache(session, rt)
+    active = {b: m for b in rt.bridges if (m := rt.models.peek(b)) is not None}
+    monitor.load(active, {b: rt.bridges[b].model_dump()["sensor_noise"] for b in active})
     return rt
 
 
@@ -65,6 +81,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         yield
     finally:
         rt.writer.stop()
+        rt.monitor.checkpoint_all()
         cut = rt.jobs.shutdown()
         if cut:
             with rt.sessions() as session:
@@ -87,7 +104,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     install_error_handlers(app)
-    for module in (health, bridges, models, passages, exceedance, reliability, admin):
+    for module in (health, bridges, models, passages, monitoring, exceedance, reliability, admin):
         app.include_router(module.router)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
     return app

@@ -1,11 +1,23 @@
-"""SQLAlchemy tables: bridges, models, passages, jobs (schema owned by Alembic)."""
+"""SQLAlchemy tables: bridges, models, passages, jobs, and the monitoring tables (drift tests,
+alerts, learnt state and its adoptions); the schema is owned by Alembic."""
 
 from __future__ import annotations
 
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import JSON, DateTime, Float, ForeignKey, Index, Integer, String, Text, text
+from sqlalchemy import (
+    JSON,
+    DateTime,
+    Float,
+    ForeignKey,
+    Index,
+    Integer,
+    LargeBinary,
+    String,
+    Text,
+    text,
+)
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
 #: Job states; ``queued`` and ``running`` are "active" (one per bridge at a time); ``succeeded``,
@@ -48,6 +60,9 @@ class BridgeRow(Base):
     deck_width_m: Mapped[float] = mapped_column(Float)
     rail_height_above_shear_centre_m: Mapped[float] = mapped_column(Float)
     limits: Mapped[dict[str, Any]] = mapped_column(JSON)
+    #: Per output ``{"absolute": ..., "relative": ...}`` standard deviations of a measurement
+    #: (output units and 1; migration 0005).
+    sensor_noise: Mapped[dict[str, dict[str, float]]] = mapped_column(JSON)
     #: Recorded basis texts by limit name (admin texts, "set by admin on ..."); a limit
     #: missing here has its code value's basis (app.limits).
     limit_basis: Mapped[dict[str, str]] = mapped_column(JSON, default=dict)
@@ -119,3 +134,81 @@ class JobRow(Base):
             postgresql_where=text("status IN ('queued', 'running')"),
         ),
     )
+
+
+class DriftTestRow(Base):
+    """Two-sided CUSUM statistics of one bridge's output (app.monitoring.cusum)."""
+
+    __tablename__ = "drift_tests"
+
+    bridge_id: Mapped[str] = mapped_column(ForeignKey("bridges.id"), primary_key=True)
+    output: Mapped[str] = mapped_column(String(64), primary_key=True)
+    upper: Mapped[float] = mapped_column(Float)
+    lower: Mapped[float] = mapped_column(Float)
+    n_passages: Mapped[int] = mapped_column(Integer)
+    last_z: Mapped[float | None] = mapped_column(Float, nullable=True)
+    updated_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+
+
+class AlertRow(Base):
+    """A drift test that crossed its threshold; open until acknowledged.
+
+    Later crossings of the same bridge, output and direction while it is open count in
+    ``n_crossings`` instead of opening another alert.
+    """
+
+    __tablename__ = "alerts"
+
+    id: Mapped[str] = mapped_column(String(32), primary_key=True)
+    bridge_id: Mapped[str] = mapped_column(ForeignKey("bridges.id"))
+    output: Mapped[str] = mapped_column(String(64))
+    direction: Mapped[str] = mapped_column(String(8))
+    statistic: Mapped[float] = mapped_column(Float)
+    threshold: Mapped[float] = mapped_column(Float)
+    passage_id: Mapped[str] = mapped_column(String(32))
+    passed_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    raised_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    n_crossings: Mapped[int] = mapped_column(Integer)
+    last_passage_id: Mapped[str] = mapped_column(String(32))
+    last_crossed_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    acknowledged_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True),
+                                                             nullable=True)
+    acknowledgement_note: Mapped[str | None] = mapped_column(Text, nullable=True)
+
+    __table_args__ = (Index("ix_alerts_bridge_raised", "bridge_id", "raised_at"),)
+
+
+class StatePosteriorRow(Base):
+    """Checkpoint of a bridge's accumulated likelihood of E and damping (app.monitoring).
+
+    ``accumulators`` holds float64 bytes of shape ``(len(outputs), 3, n_e, n_damping)``;
+    passages with ``seq > last_seq`` are not in it and are replayed at start-up.
+    """
+
+    __tablename__ = "state_posteriors"
+
+    bridge_id: Mapped[str] = mapped_column(ForeignKey("bridges.id"), primary_key=True)
+    model_version: Mapped[str] = mapped_column(String(64))
+    started_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    last_seq: Mapped[int] = mapped_column(Integer)
+    n_passages: Mapped[int] = mapped_column(Integer)
+    updated_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+    outputs: Mapped[list[str]] = mapped_column(JSON)
+    accumulators: Mapped[bytes] = mapped_column(LargeBinary)
+
+
+class StateAdoptionRow(Base):
+    """A learnt state an admin made the bridge's inspected state, and the state it replaced."""
+
+    __tablename__ = "state_adoptions"
+
+    id: Mapped[str] = mapped_column(String(32), primary_key=True)
+    bridge_id: Mapped[str] = mapped_column(ForeignKey("bridges.id"))
+    adopted_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    model_version: Mapped[str] = mapped_column(String(64))
+    n_passages: Mapped[int] = mapped_column(Integer)
+    previous: Mapped[dict[str, float]] = mapped_column(JSON)
+    adopted: Mapped[dict[str, float]] = mapped_column(JSON)
+    note: Mapped[str | None] = mapped_column(Text, nullable=True)
+
+    __table_args__ = (Index("ix_state_adoptions_bridge", "bridge_id", "adopted_at"),)

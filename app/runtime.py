@@ -14,6 +14,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.errors import NotFound
 from app.jobs import JobRunner
 from app.memory import release_memory
+from app.monitoring.monitor import Monitor
 from app.registry import ModelRegistry
 from app.schemas.bridges import BridgeOut
 from app.settings import Settings
@@ -31,6 +32,7 @@ class Runtime:
     engine: Engine
     sessions: sessionmaker[Session]
     writer: PassageWriter
+    monitor: Monitor
     jobs: JobRunner
     models: ModelRegistry = field(default_factory=ModelRegistry)
     bridges: dict[str, BridgeOut] = field(default_factory=dict)

@@ -49,6 +49,17 @@ class Settings(BaseSettings):
         description="Quantile q of one passage's response used for the verdict: characteristic "
         "value = exp(mu + Phi^-1(q) sigma) of the model's lognormal; in (0.5, 0.9999).",
     )
+    anomaly_z: float = Field(
+        default=4.0, ge=2.0, le=20.0,
+        description="A measured response with |z| above it is listed in the passage's "
+        "anomalies (docs/monitoring.md).",
+    )
+    drift_reference: float = Field(
+        default=1.0, ge=0.0, le=5.0, description="CUSUM reference k, in units of z."
+    )
+    drift_threshold: float = Field(
+        default=6.0, gt=0.0, le=100.0, description="CUSUM alarm threshold h, in units of z."
+    )
     retrain_target: str = Field(
         default="simcore.pipeline:retrain",
         description="'module:function' run in the retrain worker process (signature of "

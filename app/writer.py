@@ -6,6 +6,9 @@ kill -9 loses no acknowledged passage. Requests that arrive while a commit is in
 flight are committed together in the next one, which amortises the fsync. A
 unique-index conflict (concurrent idempotent retries) fails only the request
 that caused it: the group is bisected and retried.
+
+Measured passages step the drift tests in the same transaction, in commit order, under the
+monitor's lock (:mod:`app.monitoring.monitor`).
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import asyncio
 import logging
 import queue
 import threading
+from contextlib import nullcontext
 from dataclasses import dataclass
 from typing import Any
 
@@ -21,6 +25,7 @@ from sqlalchemy import Engine, insert
 from sqlalchemy.exc import IntegrityError
 
 from app.errors import Conflict, ServiceUnavailable
+from app.monitoring.monitor import Batch, Monitor
 from app.orm import PassageRow
 
 log = logging.getLogger(__name__)
@@ -33,6 +38,7 @@ class DuplicatePassage(Conflict):
 @dataclass
 class _Item:
     rows: list[dict[str, Any]]
+    monitoring: Batch | None
     loop: asyncio.AbstractEventLoop
     future: asyncio.Future[None]
 
@@ -55,11 +61,14 @@ class PassageWriter:
         Database engine.
     max_rows
         Most rows in one transaction.
+    monitor
+        Drift tests and learnt states the measured passages feed.
     """
 
-    def __init__(self, engine: Engine, max_rows: int) -> None:
+    def __init__(self, engine: Engine, max_rows: int, monitor: Monitor) -> None:
         self._engine = engine
         self._max_rows = max_rows
+        self._monitor = monitor
         self._queue: queue.SimpleQueue[_Item | None] = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._run, name="passage-writer", daemon=True)
         self.commits = 0
@@ -74,8 +83,9 @@ class PassageWriter:
             self._queue.put(None)
             self._thread.join()
 
-    async def write(self, rows: list[dict[str, Any]]) -> None:
-        """Store ``rows`` atomically; returns once they are committed.
+    async def write(self, rows: list[dict[str, Any]], monitoring: Batch | None = None) -> None:
+        """Store ``rows`` atomically, with what they bring to the monitor; returns once they
+        are committed.
 
         Raises
         ------
@@ -84,7 +94,7 @@ class PassageWriter:
         """
         loop = asyncio.get_running_loop()
         future: asyncio.Future[None] = loop.create_future()
-        self._queue.put(_Item(rows, loop, future))
+        self._queue.put(_Item(rows, monitoring, loop, future))
         await future
 
     def _run(self) -> None:
@@ -108,9 +118,14 @@ class PassageWriter:
                 return
 
     def _commit(self, batch: list[_Item]) -> None:
+        monitoring = [item.monitoring for item in batch if item.monitoring is not None]
         try:
-            with self._engine.begin() as conn:
-                conn.execute(insert(PassageRow), [row for item in batch for row in item.rows])
+            with self._monitor.lock if monitoring else nullcontext():
+                with self._engine.begin() as conn:
+                    conn.execute(insert(PassageRow), [row for item in batch for row in item.rows])
+                    staged = self._monitor.stage(conn, monitoring) if monitoring else None
+                if staged is not None:
+                    self._monitor.apply(staged)
             self.commits += 1
         except IntegrityError:
             if len(batch) > 1:  # bisect: one conflicting request costs O(log n) commits

@@ -206,6 +206,42 @@ class LimitBasisPatch(StrictModel):
     carbody_lateral_acceleration_m_s2: BasisText | None = None
 
 
+#: Default standard deviations of one measured response (docs/monitoring.md): a strain- or
+#: displacement-transducer floor of 0.01 mm and an accelerometer floor of 0.01 m/s^2 (0.01 for
+#: the dimensionless ratios), each with a 2 % calibration error.
+DEFAULT_SENSOR_NOISE: dict[str, dict[str, float]] = {
+    "max_midspan_displacement_m": {"absolute": 1e-5, "relative": 0.02},
+    "max_deck_acceleration_m_s2": {"absolute": 0.01, "relative": 0.02},
+    "max_wheel_unloading_rate": {"absolute": 0.01, "relative": 0.02},
+    "max_derailment_coefficient": {"absolute": 0.01, "relative": 0.02},
+    "max_carbody_vertical_acceleration_m_s2": {"absolute": 0.01, "relative": 0.02},
+    "max_carbody_lateral_acceleration_m_s2": {"absolute": 0.01, "relative": 0.02},
+}
+NOISE_RANGES = {"absolute": Range(0, 1e3), "relative": Range(0, 1)}
+
+
+class SensorNoise(StrictModel):
+    """Standard deviation of one measurement: sqrt(absolute^2 + (relative * value)^2)."""
+
+    absolute: Annotated[float, Strict(), NOISE_RANGES["absolute"]] = Field(
+        description="Absolute standard deviation, in the output's unit, in [0, 1000]."
+    )
+    relative: Annotated[float, Strict(), NOISE_RANGES["relative"]] = Field(
+        description="Relative standard deviation (fraction of the value), 1, in [0, 1]."
+    )
+
+
+class SensorNoisePatch(StrictModel):
+    """Sensor noise per output; omitted outputs keep their value (defaults: docs)."""
+
+    max_midspan_displacement_m: SensorNoise | None = None
+    max_deck_acceleration_m_s2: SensorNoise | None = None
+    max_wheel_unloading_rate: SensorNoise | None = None
+    max_derailment_coefficient: SensorNoise | None = None
+    max_carbody_vertical_acceleration_m_s2: SensorNoise | None = None
+    max_carbody_lateral_acceleration_m_s2: SensorNoise | None = None
+
+
 class _Section(StrictModel):
     """Cross-section and mass properties (simcore ``BridgeConfig``), paper defaults."""
 
@@ -262,6 +298,9 @@ class BridgeCreate(_Section):
     )
     limits: BridgeLimits = Field(default_factory=BridgeLimits)
     limit_basis: LimitBasisPatch | None = None
+    sensor_noise: SensorNoisePatch | None = Field(
+        None, description="Noise of the bridge's sensors per output; omitted: the defaults."
+    )
 
     @field_validator("elastic_modulus_std_pa", "damping_ratio_std")
     @classmethod
@@ -328,10 +367,12 @@ class BridgeUpdate(StrictModel):
     rail_height_above_shear_centre_m: RailHeightM | None = None
     limits: BridgeLimitsPatch | None = None
     limit_basis: LimitBasisPatch | None = None
+    sensor_noise: SensorNoisePatch | None = None
 
     model_config = with_examples(
         {"elastic_modulus_pa": 3.3e10, "damping_ratio": 0.022},
         {"elastic_modulus_pa": 3.3e10, "elastic_modulus_std_pa": 1.5e9},
+        {"sensor_noise": {"max_deck_acceleration_m_s2": {"absolute": 0.02, "relative": 0.03}}},
         {
             "limits": {"wheel_unloading_rate": 0.55},
             "limit_basis": {"wheel_unloading_rate": "operator rule R-12: dP/P <= 0.55"},
@@ -374,6 +415,10 @@ class BridgeOut(BaseModel):
     limit_basis: dict[str, str] = Field(
         description="Per limit name: the code clause it comes from, the admin's text, or "
         "'set by admin on <date>'."
+    )
+    sensor_noise: dict[str, SensorNoise] = Field(
+        description="Per output: absolute (output unit) and relative (1) standard deviations "
+        "of one measurement."
     )
     active_model_version: str | None
     updated_at: datetime

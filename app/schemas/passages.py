@@ -5,7 +5,8 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, Strict, StrictBool
+from pydantic import BaseModel, ConfigDict, Field, Strict, StrictBool, model_validator
+from pydantic_core import PydanticCustomError
 
 from app.schemas.bridges import BRIDGE_ID_PATTERN, DEFAULT_BRIDGE_ID
 from app.schemas.common import Range, StrictModel, UtcSafeDatetime, with_examples
@@ -24,6 +25,56 @@ SpeedKmh = Annotated[float, Strict(), PASSAGE_RANGES["speed_kmh"]]
 CarbodyMassKg = Annotated[float, Strict(), PASSAGE_RANGES["carbody_mass_kg"]]
 ElasticModulusPa = Annotated[float, Strict(), PASSAGE_RANGES["elastic_modulus_pa"]]
 DampingRatio = Annotated[float, Strict(), PASSAGE_RANGES["damping_ratio"]]
+
+#: Physically possible measured responses (SI units; a maximum of an absolute value is > 0).
+MEASURED_RANGES: dict[str, Range] = {
+    "max_midspan_displacement_m": Range(0, 1, low_open=True),
+    "max_deck_acceleration_m_s2": Range(0, 1000, low_open=True),
+    "max_wheel_unloading_rate": Range(0, 10, low_open=True),
+    "max_derailment_coefficient": Range(0, 10, low_open=True),
+    "max_carbody_vertical_acceleration_m_s2": Range(0, 1000, low_open=True),
+    "max_carbody_lateral_acceleration_m_s2": Range(0, 1000, low_open=True),
+}
+
+
+def _measured(name: str, what: str) -> object:
+    return Field(None, description=f"Measured {what}, in {MEASURED_RANGES[name].text()}.")
+
+
+class MeasuredResponses(StrictModel):
+    """Responses the bridge's sensors measured during the passage (SI units, at least one)."""
+
+    max_midspan_displacement_m: Annotated[
+        float, Strict(), MEASURED_RANGES["max_midspan_displacement_m"]
+    ] | None = _measured("max_midspan_displacement_m", "max mid-span displacement, m")
+    max_deck_acceleration_m_s2: Annotated[
+        float, Strict(), MEASURED_RANGES["max_deck_acceleration_m_s2"]
+    ] | None = _measured("max_deck_acceleration_m_s2", "max deck acceleration, m/s^2")
+    max_wheel_unloading_rate: Annotated[
+        float, Strict(), MEASURED_RANGES["max_wheel_unloading_rate"]
+    ] | None = _measured("max_wheel_unloading_rate", "max wheel unloading rate, 1")
+    max_derailment_coefficient: Annotated[
+        float, Strict(), MEASURED_RANGES["max_derailment_coefficient"]
+    ] | None = _measured("max_derailment_coefficient", "max derailment coefficient, 1")
+    max_carbody_vertical_acceleration_m_s2: Annotated[
+        float, Strict(), MEASURED_RANGES["max_carbody_vertical_acceleration_m_s2"]
+    ] | None = _measured("max_carbody_vertical_acceleration_m_s2",
+                         "max car-body vertical acceleration, m/s^2")
+    max_carbody_lateral_acceleration_m_s2: Annotated[
+        float, Strict(), MEASURED_RANGES["max_carbody_lateral_acceleration_m_s2"]
+    ] | None = _measured("max_carbody_lateral_acceleration_m_s2",
+                         "max car-body lateral acceleration, m/s^2")
+
+    @model_validator(mode="after")
+    def _at_least_one(self) -> MeasuredResponses:
+        if not self.given():
+            raise PydanticCustomError("measured_empty", "give at least one measured response")
+        return self
+
+    def given(self) -> dict[str, float]:
+        """The measured responses given, by output name."""
+        return self.model_dump(exclude_none=True)
+
 
 #: Hard cap of the batch schema; the settings may lower it.
 BATCH_SCHEMA_MAX = 1000
@@ -67,8 +118,23 @@ class PassageIn(StrictModel):
         False, description="Refuse (422) inputs outside the model's validated ranges instead "
         "of answering the verdict 'unknown'."
     )
+    measured: MeasuredResponses | None = Field(
+        None,
+        description="Measured responses (SI units): each gets residual and z in the answer, "
+        "and feeds the bridge's drift tests and learnt state (docs/monitoring.md).",
+    )
 
-    model_config = with_examples(_PASSAGE_EXAMPLE)
+    model_config = with_examples(
+        _PASSAGE_EXAMPLE,
+        {
+            **_PASSAGE_EXAMPLE,
+            "client_passage_id": "G1234-2026-12-13T08:00Z-measured",
+            "measured": {
+                "max_midspan_displacement_m": 0.00072,
+                "max_deck_acceleration_m_s2": 1.05,
+            },
+        },
+    )
 
 
 class PassageBatchIn(StrictModel):
@@ -134,6 +200,16 @@ class ResponseValue(BaseModel):
     expected_utilisation: float | None = Field(
         description="value / limit, the expected passage against the limit (for comparison)."
     )
+    measured: float | None = Field(None, description="Measured response, in `unit`.")
+    residual: float | None = Field(
+        None, description="measured - value, in `unit`; null if not measured."
+    )
+    z: float | None = Field(
+        None,
+        description="(ln measured - mu) / sqrt(sigma^2 + sigma_n^2): the residual standardised "
+        "by one passage's predictive distribution and the sensor noise sigma_n on the log "
+        "scale (docs/monitoring.md); null if not measured.",
+    )
 
     model_config = ConfigDict(
         json_schema_extra={
@@ -184,6 +260,14 @@ class PassageOut(BaseModel):
     verdict_reason: str = Field(description="Why the verdict is what it is, in one sentence.")
     in_domain: bool
     warnings: list[str]
+    anomalies: list[str] = Field(
+        [], description="Measured responses with |z| above ANOMALY_Z (setting, default 4)."
+    )
+    monitored: bool = Field(
+        False,
+        description="The measured responses fed the bridge's drift tests and learnt state: "
+        "given, in the validated domain, at the bridge's own E and damping.",
+    )
     model_id: str
     model_version: str
 

@@ -17,6 +17,7 @@ from app.runtime import Runtime
 from app.schemas.bridges import (
     BRIDGE_RANGES,
     DEFAULT_BRIDGE,
+    DEFAULT_SENSOR_NOISE,
     SECTION_DEFAULTS,
     STATE_STD_OF,
     STATE_STD_RANGES,
@@ -24,6 +25,8 @@ from app.schemas.bridges import (
     BridgeOut,
     BridgeUpdate,
     LimitsOut,
+    SensorNoise,
+    SensorNoisePatch,
     state_std_error,
 )
 
@@ -41,9 +44,22 @@ def to_out(row: BridgeRow) -> BridgeOut:
         **{name: getattr(row, name) for name in STATE_STD_RANGES},
         limits=limits,
         limit_basis=resolve_bases(limits.model_dump(), row.limit_basis or {}),
+        sensor_noise={name: SensorNoise.model_validate(value)
+                      for name, value in sensor_noise(row.sensor_noise).items()},
         active_model_version=row.active_model_version,
         updated_at=row.updated_at,
     )
+
+
+def sensor_noise(
+    stored: Mapping[str, Mapping[str, float]] | None, patch: SensorNoisePatch | None = None
+) -> dict[str, dict[str, float]]:
+    """Sensor noise of every output: the defaults, then ``stored``, then ``patch``."""
+    out = {name: dict(value) for name, value in DEFAULT_SENSOR_NOISE.items()}
+    out.update({name: dict(value) for name, value in (stored or {}).items()})
+    if patch is not None:
+        out.update(patch.model_dump(exclude_none=True))
+    return out
 
 
 def simcore_bridge_config(bridge: BridgeOut) -> dict[str, float]:
@@ -102,6 +118,7 @@ def _new_row(data: BridgeCreate) -> BridgeRow:
         **{name: getattr(data, name) for name in STATE_STD_RANGES},
         limits=limits,
         limit_basis=_record_bases({}, limits, LIMIT_NAMES, given, now.date()),
+        sensor_noise=sensor_noise(None, data.sensor_noise),
         created_at=now,
         updated_at=now,
     )
@@ -154,7 +171,7 @@ def _check_stds(row: BridgeRow, values: Mapping[str, Any]) -> None:
 
 def update(session: Session, rt: Runtime, bridge_id: str, data: BridgeUpdate) -> BridgeOut:
     """Apply an inspection update (name, E, damping and their standard deviations, section
-    properties, limits, bases).
+    properties, limits, bases, sensor noise).
 
     A std the update does not send keeps its stored value, also when its mean changes.
 
@@ -181,6 +198,8 @@ def update(session: Session, rt: Runtime, bridge_id: str, data: BridgeUpdate) ->
         limits = {**row.limits, **patch}
         row.limits = limits
         row.limit_basis = _record_bases(row.limit_basis or {}, limits, patch, given, now.date())
+    if data.sensor_noise is not None:
+        row.sensor_noise = sensor_noise(row.sensor_noise, data.sensor_noise)
     row.updated_at = now
     session.commit()
     out = to_out(row)

@@ -16,10 +16,12 @@ from sqlalchemy import Select, select
 from sqlalchemy.orm import Session
 
 from app.errors import Conflict, InvalidInput
-from app.evaluation import evaluate
+from app.evaluation import Evaluation, evaluate
+from app.monitoring.monitor import Batch, MonitoredPassage, Residuals
 from app.orm import PassageRow, utcnow
 from app.runtime import Runtime
 from app.schemas.passages import PassageIn, PassageOut
+from app.surrogate import Surrogate
 from app.vocab import KNOWN_OUTPUTS, Verdict
 from app.writer import DuplicatePassage
 
@@ -90,9 +92,11 @@ async def record(rt: Runtime, reqs: Sequence[PassageIn]) -> tuple[list[dict[str,
             [models[i] for i in new],
             rt.settings.warning_utilisation,
             rt.settings.characteristic_quantile,
+            rt.settings.anomaly_z,
         )
         now = utcnow()
         rows = []
+        monitored: list[tuple[PassageOut, Evaluation, Surrogate]] = []
         for i, ev in zip(new, evals, strict=True):
             req, model = reqs[i], models[i]
             out = PassageOut(
@@ -110,11 +114,15 @@ async def record(rt: Runtime, reqs: Sequence[PassageIn]) -> tuple[list[dict[str,
                 verdict_reason=ev.verdict_reason,
                 in_domain=ev.in_domain,
                 warnings=ev.warnings,
+                anomalies=ev.anomalies,
+                monitored=ev.monitored,
                 model_id=model.model_id,
                 model_version=model.version,
             )
             answer = out.model_dump(mode="json")
             answers[i] = answer
+            if ev.monitored:
+                monitored.append((out, ev, model))
             rows.append(
                 {
                     "id": out.id,
@@ -129,12 +137,32 @@ async def record(rt: Runtime, reqs: Sequence[PassageIn]) -> tuple[list[dict[str,
             )
         if not rows:
             return [a for a in answers if a is not None], len(reqs)
+        batch = await run_in_threadpool(_monitoring, rt, monitored) if monitored else None
         try:
-            await rt.writer.write(rows)
+            await rt.writer.write(rows, batch)
         except DuplicatePassage:
             continue
         return [a for a in answers if a is not None], len(reqs) - len(rows)
     raise Conflict("client_passage_id stored concurrently by another request; retry")
+
+
+def _monitoring(rt: Runtime, passages: list[tuple[PassageOut, Evaluation, Surrogate]]) -> Batch:
+    """Residuals (passage order) and summed likelihood per bridge of monitored passages,
+    each under the model that evaluated it."""
+    batch = Batch()
+    by_bridge: dict[str, list[MonitoredPassage]] = {}
+    models: dict[str, Surrogate] = {}
+    for out, ev, model in passages:
+        measured = {r.name: r.measured for r in ev.responses if r.measured is not None}
+        batch.residuals.append(Residuals(out.bridge_id, out.id, out.passed_at,
+                                         {r.name: r.z for r in ev.responses if r.z is not None}))
+        noise = rt.bridge(out.bridge_id).model_dump()["sensor_noise"]
+        by_bridge.setdefault(out.bridge_id, []).append(MonitoredPassage(ev.inputs, measured, noise))
+        models[out.bridge_id] = model
+    for bridge_id, items in by_bridge.items():
+        if rt.monitor.grid(models[bridge_id]) is not None:
+            batch.likelihoods[bridge_id] = rt.monitor.likelihood(models[bridge_id], items)
+    return batch
 
 
 #: Largest row number a cursor may carry (SQLite INTEGER is a signed 64-bit int).

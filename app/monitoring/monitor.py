@@ -1,0 +1,383 @@
+"""The service's monitoring state: drift tests, open alerts and each bridge's learnt state.
+
+Consistency with the passage log: the passage writer (:mod:`app.writer`) holds
+:attr:`Monitor.lock` while it commits; in the same transaction as the passages it steps the
+drift tests (:meth:`Monitor.stage`) and stores their statistics and any alert, and only after
+the commit it adds the passages' likelihood sums to memory (:meth:`Monitor.apply`). The sums
+are checkpointed every ``checkpoint_every`` passages and at shutdown; at start-up the passages
+stored after a bridge's checkpoint are replayed, so a crash loses nothing acknowledged.
+
+A bridge's accumulated likelihood (its *epoch*) restarts when a state is adopted and when
+the first passage of a newly activated model arrives (the sums belong to one model).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import uuid
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import datetime
+from typing import Any
+
+import numpy as np
+from sqlalchemy import Connection, Engine, func, insert, select, update
+
+from app.monitoring import posterior
+from app.monitoring.cusum import CusumParams, CusumState, step
+from app.monitoring.posterior import STATE_FEATURES, StateGrid
+from app.orm import AlertRow, DriftTestRow, PassageRow, StatePosteriorRow, utcnow
+from app.surrogate import Surrogate
+
+log = logging.getLogger(__name__)
+
+#: Passages between two checkpoints of a bridge's likelihood sums.
+CHECKPOINT_EVERY = 50
+
+
+@dataclass(frozen=True)
+class Residuals:
+    """The z of one monitored passage, per measured output."""
+
+    bridge_id: str
+    passage_id: str
+    passed_at: datetime
+    z: dict[str, float]
+
+
+@dataclass
+class Likelihood:
+    """Likelihood sums of ``n_passages`` passages of one bridge under one model version."""
+
+    bridge_id: str
+    model_version: str
+    n_passages: int = 0
+    sums: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def add(self, output: str, sums: np.ndarray) -> None:
+        """Add one measurement's ``(3, n_e, n_damping)`` sums of ``output``."""
+        if output in self.sums:
+            self.sums[output] += sums
+        else:
+            self.sums[output] = sums.copy()
+
+    def merge(self, other: Likelihood) -> None:
+        """Add another batch of the same bridge and model version."""
+        for output, sums in other.sums.items():
+            self.add(output, sums)
+        self.n_passages += other.n_passages
+
+
+@dataclass
+class Batch:
+    """What one request brings to the monitor: residuals in passage order, summed sums."""
+
+    residuals: list[Residuals] = field(default_factory=list)
+    likelihoods: dict[str, Likelihood] = field(default_factory=dict)
+
+
+@dataclass
+class Epoch:
+    """A bridge's accumulated likelihood since its epoch started."""
+
+    likelihood: Likelihood
+    started_at: datetime
+    updated_at: datetime | None = None
+    since_checkpoint: int = 0
+
+
+@dataclass(frozen=True)
+class Staged:
+    """Changes a transaction made, applied to memory once it committed."""
+
+    tests: dict[tuple[str, str], CusumState]
+    last_z: dict[tuple[str, str], float]
+    opened: dict[tuple[str, str, str], str]
+    likelihoods: list[Likelihood]
+
+
+@dataclass(frozen=True)
+class MonitoredPassage:
+    """Inputs of one passage to monitor: features (card order) and measured responses."""
+
+    features: Mapping[str, float]
+    measured: Mapping[str, float]
+    noise: Mapping[str, Mapping[str, float]]
+
+
+def state_grid(model: Surrogate) -> StateGrid | None:
+    """The posterior grid over the model's validated E and damping; ``None`` if the model
+    does not take both as features."""
+    ranges = {f.name: (f.min, f.max) for f in model.features}
+    if not all(name in ranges for name in STATE_FEATURES):
+        return None
+    return StateGrid.over(ranges["elastic_modulus_pa"], ranges["damping_ratio"])
+
+
+class Monitor:
+    """Drift tests, open alerts and learnt states of every bridge (one per service).
+
+    Parameters
+    ----------
+    engine
+        Database engine.
+    params
+        CUSUM reference, threshold and clip.
+    checkpoint_every
+        Passages between two checkpoints of a bridge's likelihood sums.
+    """
+
+    def __init__(self, engine: Engine, params: CusumParams,
+                 checkpoint_every: int = CHECKPOINT_EVERY) -> None:
+        self.engine = engine
+        self.params = params
+        self.checkpoint_every = checkpoint_every
+        #: Held by the writer during a commit, by adoption and acknowledgement.
+        self.lock = threading.RLock()
+        self._grids: dict[str, StateGrid | None] = {}
+        self._tests: dict[tuple[str, str], CusumState] = {}
+        self._last_z: dict[tuple[str, str], float] = {}
+        self._open: dict[tuple[str, str, str], str] = {}
+        self._epochs: dict[str, Epoch] = {}
+
+    # --- per-passage work (request threads) -------------------------------------------
+
+    def grid(self, model: Surrogate) -> StateGrid | None:
+        """Cached :func:`state_grid` of ``model``."""
+        if model.model_id not in self._grids:
+            self._grids[model.model_id] = state_grid(model)
+        return self._grids[model.model_id]
+
+    def likelihood(self, model: Surrogate, passages: Sequence[MonitoredPassage]) -> Likelihood:
+        """Summed likelihood sums of ``passages`` of one bridge under ``model`` (one
+        surrogate run over all their coarse grids).
+
+        Raises
+        ------
+        ValueError
+            ``model`` does not take E and damping as features.
+        """
+        grid = self.grid(model)
+        if grid is None:
+            raise ValueError(f"model {model.model_id} has no E and damping features")
+        out = Likelihood(model.bridge_id, model.version, n_passages=len(passages))
+        if not passages:
+            return out
+        names = [f.name for f in model.features]
+        rows = np.vstack([grid.coarse_rows(p.features, names) for p in passages])
+        pred = model.predict_bulk(rows, ["log_location", "log_scale_passage"])
+        per = len(grid.coarse_e) * len(grid.coarse_damping)
+        for i, p in enumerate(passages):
+            cols = [model.outputs.index(o) for o in p.measured]
+            block = slice(i * per, (i + 1) * per)
+            mu = grid.refine(pred["log_location"][block, cols].T)
+            sa = grid.refine(pred["log_scale_passage"][block, cols].T)
+            for k, (output, value) in enumerate(p.measured.items()):
+                out.add(output, posterior.contribution(
+                    value, mu[k], sa[k], model.card.output(output).surrogate_log_std,
+                    p.noise[output]))
+        return out
+
+    # --- the writer's transaction ------------------------------------------------------
+
+    def stage(self, conn: Connection, batches: Sequence[Batch]) -> Staged:
+        """Step the drift tests over ``batches`` in order inside the writer's transaction:
+        store their statistics and any alert; memory is untouched until :meth:`apply`."""
+        tests: dict[tuple[str, str], CusumState] = {}
+        last_z: dict[tuple[str, str], float] = {}
+        opened: dict[tuple[str, str, str], str] = {}
+        now = utcnow()
+        for batch in batches:
+            for res in batch.residuals:
+                for output, z in res.z.items():
+                    key = (res.bridge_id, output)
+                    state, crossed = step(tests.get(key) or self._tests.get(key, CusumState()),
+                                          z, self.params)
+                    tests[key], last_z[key] = state, z
+                    for direction, statistic in crossed:
+                        akey = (res.bridge_id, output, direction)
+                        alert_id = opened.get(akey) or self._open.get(akey)
+                        if alert_id is None:
+                            alert_id = uuid.uuid4().hex
+                            opened[akey] = alert_id
+                            conn.execute(insert(AlertRow).values(
+                                id=alert_id, bridge_id=res.bridge_id, output=output,
+                                direction=direction, statistic=statistic,
+                                threshold=self.params.threshold, passage_id=res.passage_id,
+                                passed_at=res.passed_at, raised_at=now, n_crossings=1,
+                                last_passage_id=res.passage_id, last_crossed_at=now))
+                        else:
+                            conn.execute(update(AlertRow).where(AlertRow.id == alert_id).values(
+                                n_crossings=AlertRow.n_crossings + 1,
+                                last_passage_id=res.passage_id, last_crossed_at=now))
+        for (bridge_id, output), state in tests.items():
+            values = {"upper": state.upper, "lower": state.lower,
+                      "n_passages": state.n_passages, "last_z": last_z[(bridge_id, output)],
+                      "updated_at": now}
+            done = conn.execute(update(DriftTestRow).where(
+                DriftTestRow.bridge_id == bridge_id, DriftTestRow.output == output
+            ).values(**values))
+            if done.rowcount == 0:
+                conn.execute(insert(DriftTestRow).values(bridge_id=bridge_id, output=output,
+                                                         **values))
+        likelihoods = [lk for batch in batches for lk in batch.likelihoods.values()]
+        return Staged(tests, last_z, opened, likelihoods)
+
+    def apply(self, staged: Staged) -> None:
+        """Make a committed transaction's changes visible; checkpoint bridges that are due."""
+        self._tests.update(staged.tests)
+        self._last_z.update(staged.last_z)
+        self._open.update(staged.opened)
+        now = utcnow()
+        due = set()
+        for lk in staged.likelihoods:
+            epoch = self._epochs.get(lk.bridge_id)
+            if epoch is None or epoch.likelihood.model_version != lk.model_version:
+                epoch = Epoch(Likelihood(lk.bridge_id, lk.model_version), started_at=now)
+                self._epochs[lk.bridge_id] = epoch
+                due.add(lk.bridge_id)  # a new epoch is stored at once (replay needs it)
+            epoch.likelihood.merge(lk)
+            epoch.updated_at = now
+            epoch.since_checkpoint += lk.n_passages
+            if epoch.since_checkpoint >= self.checkpoint_every:
+                due.add(lk.bridge_id)
+        for bridge_id in due:
+            try:
+                self.checkpoint(bridge_id)
+            except Exception:  # the passages are committed; the next checkpoint retries
+                log.exception("checkpoint of the learnt state of %s failed", bridge_id)
+
+    # --- persistence -------------------------------------------------------------------
+
+    def checkpoint(self, bridge_id: str) -> None:
+        """Store a bridge's epoch and the last passage ``seq`` it holds."""
+        with self.lock, self.engine.begin() as conn:
+            epoch = self._epochs[bridge_id]
+            last_seq = conn.execute(select(func.coalesce(func.max(PassageRow.seq), 0)).where(
+                PassageRow.bridge_id == bridge_id)).scalar_one()
+            _write_epoch(conn, epoch, last_seq)
+            epoch.since_checkpoint = 0
+
+    def checkpoint_all(self) -> None:
+        """Checkpoint every bridge with passages since its last checkpoint (at shutdown)."""
+        with self.lock:
+            for bridge_id, epoch in self._epochs.items():
+                if epoch.since_checkpoint:
+                    self.checkpoint(bridge_id)
+
+    def restart_epoch(self, conn: Connection, bridge_id: str, model_version: str) -> None:
+        """Start a new, empty epoch of ``bridge_id`` inside ``conn``'s transaction (the caller
+        holds :attr:`lock`); memory follows at once, so commit right after."""
+        last_seq = conn.execute(select(func.coalesce(func.max(PassageRow.seq), 0)).where(
+            PassageRow.bridge_id == bridge_id)).scalar_one()
+        epoch = Epoch(Likelihood(bridge_id, model_version), started_at=utcnow())
+        _write_epoch(conn, epoch, last_seq)
+        self._epochs[bridge_id] = epoch
+
+    def load(self, models: Mapping[str, Surrogate],
+             noise: Mapping[str, Mapping[str, Mapping[str, float]]]) -> None:
+        """Read drift tests, open alerts and epochs; replay passages after each checkpoint.
+
+        ``models`` are the active models by bridge, ``noise`` each bridge's sensor noise.
+        """
+        with self.lock, self.engine.begin() as conn:
+            for row in conn.execute(select(DriftTestRow)):
+                self._tests[(row.bridge_id, row.output)] = CusumState(
+                    row.upper, row.lower, row.n_passages)
+                if row.last_z is not None:
+                    self._last_z[(row.bridge_id, row.output)] = row.last_z
+            for row in conn.execute(select(AlertRow).where(AlertRow.acknowledged_at.is_(None))):
+                self._open[(row.bridge_id, row.output, row.direction)] = row.id
+            stored = {r.bridge_id: r for r in conn.execute(select(StatePosteriorRow))}
+        for bridge_id, model in models.items():
+            grid = self.grid(model)
+            if grid is None:
+                continue
+            self._resume(bridge_id, model, grid, stored.get(bridge_id), noise[bridge_id])
+
+    def _resume(self, bridge_id: str, model: Surrogate, grid: StateGrid, row: Any,
+                noise: Mapping[str, Mapping[str, float]]) -> None:
+        shape = (len(posterior.SUMS), *grid.shape)
+        if row is None or row.model_version != model.version:
+            with self.lock, self.engine.begin() as conn:
+                self.restart_epoch(conn, bridge_id, model.version)
+            if row is not None:
+                log.info("%s: learnt state restarted for model %s", bridge_id, model.model_id)
+            after = None if row is None else row.last_seq
+        else:
+            sums = np.frombuffer(row.accumulators, dtype=np.float64)
+            if sums.size != len(row.outputs) * int(np.prod(shape)):
+                log.warning("%s: stored learnt state has another grid; restarted", bridge_id)
+                with self.lock, self.engine.begin() as conn:
+                    self.restart_epoch(conn, bridge_id, model.version)
+                return
+            sums = sums.reshape(len(row.outputs), *shape)
+            lk = Likelihood(bridge_id, row.model_version, row.n_passages,
+                            {o: sums[i].copy() for i, o in enumerate(row.outputs)})
+            self._epochs[bridge_id] = Epoch(lk, row.started_at, row.updated_at)
+            after = row.last_seq
+        if after is None:
+            return
+        replay = self._stored_after(bridge_id, after, model, noise)
+        if replay:
+            lk = self.likelihood(model, [p for p, _ in replay])
+            epoch = self._epochs[bridge_id]
+            epoch.likelihood.merge(lk)
+            epoch.updated_at = max(t for _, t in replay)
+            self.checkpoint(bridge_id)
+            log.info("%s: replayed %d measured passages into the learnt state", bridge_id,
+                     len(replay))
+
+    def _stored_after(self, bridge_id: str, seq: int, model: Surrogate,
+                      noise: Mapping[str, Mapping[str, float]]
+                      ) -> list[tuple[MonitoredPassage, datetime]]:
+        stmt = (select(PassageRow.answer, PassageRow.created_at)
+                .where(PassageRow.bridge_id == bridge_id, PassageRow.seq > seq)
+                .order_by(PassageRow.seq))
+        out = []
+        with self.engine.connect() as conn:
+            for answer, created_at in conn.execute(stmt):
+                if not answer.get("monitored") or answer.get("model_version") != model.version:
+                    continue
+                measured = {r["name"]: r["measured"] for r in answer["responses"]
+                            if r.get("measured") is not None}
+                out.append((MonitoredPassage(answer["inputs"], measured, noise), created_at))
+        return out
+
+    # --- reads -------------------------------------------------------------------------
+
+    def epoch(self, bridge_id: str) -> Epoch | None:
+        """A copy of the bridge's epoch (sums copied), or ``None``."""
+        with self.lock:
+            epoch = self._epochs.get(bridge_id)
+            if epoch is None:
+                return None
+            lk = epoch.likelihood
+            copy = Likelihood(lk.bridge_id, lk.model_version, lk.n_passages,
+                              {o: s.copy() for o, s in lk.sums.items()})
+            return Epoch(copy, epoch.started_at, epoch.updated_at, epoch.since_checkpoint)
+
+    def drift(self, bridge_id: str) -> list[tuple[str, CusumState, float | None]]:
+        """``(output, statistics, last z)`` of each drift test of the bridge."""
+        with self.lock:
+            return sorted((o, s, self._last_z.get((b, o))) for (b, o), s in self._tests.items()
+                          if b == bridge_id)
+
+    def forget_open(self, bridge_id: str, output: str, direction: str) -> None:
+        """An alert was acknowledged: the next crossing opens a new one (caller holds lock)."""
+        self._open.pop((bridge_id, output, direction), None)
+
+
+def _write_epoch(conn: Connection, epoch: Epoch, last_seq: int) -> None:
+    lk = epoch.likelihood
+    outputs = sorted(lk.sums)
+    blob = (np.stack([lk.sums[o] for o in outputs]).astype(np.float64).tobytes()
+            if outputs else b"")
+    values = {"model_version": lk.model_version, "started_at": epoch.started_at,
+              "last_seq": last_seq, "n_passages": lk.n_passages, "updated_at": epoch.updated_at,
+              "outputs": outputs, "accumulators": blob}
+    done = conn.execute(update(StatePosteriorRow).where(
+        StatePosteriorRow.bridge_id == lk.bridge_id).values(**values))
+    if done.rowcount == 0:
+        conn.execute(insert(StatePosteriorRow).values(bridge_id=lk.bridge_id, **values))

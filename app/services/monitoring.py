@@ -1,0 +1,195 @@
+"""Monitoring service: a bridge's learnt state, its adoption, and drift alerts."""
+
+from __future__ import annotations
+
+import uuid
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from app.errors import Conflict, InvalidInput, NotFound
+from app.monitoring import posterior
+from app.monitoring.monitor import Epoch
+from app.orm import AlertRow, BridgeRow, StateAdoptionRow, utcnow
+from app.runtime import Runtime
+from app.schemas.bridges import BridgeOut, state_std_error
+from app.schemas.monitoring import (
+    AdoptionOut,
+    AlertOut,
+    AlertStatus,
+    DriftTestOut,
+    ParameterEstimate,
+    StateOut,
+    StateValues,
+)
+from app.services.bridges import to_out
+
+
+def _state_values(bridge: BridgeOut | BridgeRow) -> StateValues:
+    return StateValues(
+        elastic_modulus_pa=bridge.elastic_modulus_pa,
+        elastic_modulus_std_pa=bridge.elastic_modulus_std_pa,
+        damping_ratio=bridge.damping_ratio,
+        damping_ratio_std=bridge.damping_ratio_std,
+    )
+
+
+def _estimates(rt: Runtime, bridge: BridgeOut) -> tuple[dict[str, ParameterEstimate], Epoch]:
+    """Posterior and prior summaries of E and damping, and a copy of the bridge's epoch."""
+    model = rt.models.get(bridge.id)
+    grid = rt.monitor.grid(model)
+    epoch = rt.monitor.epoch(bridge.id)
+    if grid is None or epoch is None:
+        raise Conflict(f"bridge {bridge.id!r}: model {model.model_id} does not take E and "
+                       "damping as features, so no state can be learnt")
+    prior = posterior.log_prior(grid, (bridge.elastic_modulus_pa, bridge.damping_ratio),
+                                (bridge.elastic_modulus_std_pa, bridge.damping_ratio_std))
+    log_post = prior.copy()
+    for output, sums in epoch.likelihood.sums.items():
+        log_post += posterior.log_likelihood(sums, model.card.output(output).surrogate_log_std)
+    weights, prior_weights = posterior.normalised(log_post), posterior.normalised(prior)
+    estimates = {}
+    for axis, name, nodes in ((1, "elastic_modulus_pa", grid.elastic_modulus_pa),
+                              (0, "damping_ratio", grid.damping_ratio)):
+        post = posterior.marginal(weights.sum(axis=axis), nodes)
+        pri = posterior.marginal(prior_weights.sum(axis=axis), nodes)
+        estimates[name] = ParameterEstimate(
+            mean=post.mean, std=post.std, ci95=post.ci95, prior_mean=pri.mean,
+            prior_std=pri.std, identified=post.std < posterior.IDENTIFIED_STD_RATIO * pri.std,
+            at_domain_boundary=post.at_domain_boundary)
+    return estimates, epoch
+
+
+def state(session: Session, rt: Runtime, bridge_id: str) -> StateOut:
+    """Posterior of E and damping, drift tests, open alerts and adoptions of a bridge.
+
+    Raises
+    ------
+    NotFound
+        Unknown bridge.
+    Conflict
+        No active model, or one without E and damping features.
+    """
+    bridge = rt.bridge(bridge_id)
+    with rt.monitor.lock:
+        estimates, epoch = _estimates(rt, bridge)
+        tests = rt.monitor.drift(bridge_id)
+    p = rt.monitor.params
+    open_alerts = len(session.scalars(select(AlertRow.id).where(
+        AlertRow.bridge_id == bridge_id, AlertRow.acknowledged_at.is_(None))).all())
+    adoptions = session.scalars(select(StateAdoptionRow).where(
+        StateAdoptionRow.bridge_id == bridge_id).order_by(StateAdoptionRow.adopted_at.desc()))
+    return StateOut(
+        bridge_id=bridge_id,
+        model_id=f"{bridge_id}/{epoch.likelihood.model_version}",
+        epoch_started_at=epoch.started_at,
+        n_passages=epoch.likelihood.n_passages,
+        updated_at=epoch.updated_at,
+        **estimates,
+        drift_tests=[DriftTestOut(output=o, upper=s.upper, lower=s.lower, reference=p.reference,
+                                  threshold=p.threshold, n_passages=s.n_passages, last_z=z)
+                     for o, s, z in tests],
+        open_alerts=open_alerts,
+        adoptions=[_adoption_out(a) for a in adoptions],
+    )
+
+
+def _adoption_out(row: StateAdoptionRow) -> AdoptionOut:
+    return AdoptionOut(id=row.id, adopted_at=row.adopted_at, model_version=row.model_version,
+                       n_passages=row.n_passages, previous=StateValues(**row.previous),
+                       adopted=StateValues(**row.adopted), note=row.note)
+
+
+def adopt(session: Session, rt: Runtime, bridge_id: str, note: str | None) -> AdoptionOut:
+    """Make the posterior means and standard deviations the bridge's inspected state; the
+    learnt state restarts from it (so no passage counts twice).
+
+    Raises
+    ------
+    Conflict
+        No measured passage since the last adoption (nothing was learnt).
+    InvalidInput
+        The posterior std is not a valid inspected std (below 0.5 x the mean).
+    """
+    bridge = rt.bridge(bridge_id)
+    with rt.monitor.lock:
+        estimates, epoch = _estimates(rt, bridge)
+        n_passages = epoch.likelihood.n_passages
+        if n_passages == 0:
+            raise Conflict(f"bridge {bridge_id!r}: no measured passage since "
+                           f"{epoch.started_at.isoformat()}, nothing to adopt")
+        e, d = estimates["elastic_modulus_pa"], estimates["damping_ratio"]
+        adopted = StateValues(elastic_modulus_pa=e.mean, elastic_modulus_std_pa=e.std,
+                              damping_ratio=d.mean, damping_ratio_std=d.std)
+        for name, std, mean in (("elastic_modulus_std_pa", e.std, e.mean),
+                                ("damping_ratio_std", d.std, d.mean)):
+            message = state_std_error(name, std, mean)
+            if message is not None:
+                raise InvalidInput(f"posterior {name} = {std:.6g}: {message}")
+        row = session.get(BridgeRow, bridge_id)
+        if row is None:
+            raise NotFound(f"bridge {bridge_id!r} not found")
+        previous = _state_values(row)
+        now = utcnow()
+        for name, value in adopted.model_dump().items():
+            setattr(row, name, value)
+        row.updated_at = now
+        adoption = StateAdoptionRow(
+            id=uuid.uuid4().hex, bridge_id=bridge_id, adopted_at=now,
+            model_version=rt.models.get(bridge_id).version, n_passages=n_passages,
+            previous=previous.model_dump(), adopted=adopted.model_dump(), note=note)
+        session.add(adoption)
+        session.flush()
+        rt.monitor.restart_epoch(session.connection(), bridge_id, adoption.model_version)
+        session.commit()
+        rt.bridges[bridge_id] = to_out(row)
+    return _adoption_out(adoption)
+
+
+def alerts(session: Session, rt: Runtime, bridge_id: str,
+           status: AlertStatus | None) -> list[AlertOut]:
+    """Alerts of a bridge, newest first, optionally only ``open`` or ``acknowledged``."""
+    rt.bridge(bridge_id)
+    stmt = select(AlertRow).where(AlertRow.bridge_id == bridge_id)
+    if status == "open":
+        stmt = stmt.where(AlertRow.acknowledged_at.is_(None))
+    elif status == "acknowledged":
+        stmt = stmt.where(AlertRow.acknowledged_at.is_not(None))
+    return [_alert_out(r) for r in session.scalars(stmt.order_by(AlertRow.raised_at.desc()))]
+
+
+def _alert_out(row: AlertRow) -> AlertOut:
+    return AlertOut(
+        id=row.id, bridge_id=row.bridge_id, output=row.output,
+        direction=row.direction,  # type: ignore[arg-type]
+        statistic=row.statistic, threshold=row.threshold, passage_id=row.passage_id,
+        passed_at=row.passed_at, raised_at=row.raised_at, n_crossings=row.n_crossings,
+        last_passage_id=row.last_passage_id, last_crossed_at=row.last_crossed_at,
+        status="open" if row.acknowledged_at is None else "acknowledged",
+        acknowledged_at=row.acknowledged_at, acknowledgement_note=row.acknowledgement_note)
+
+
+def acknowledge(session: Session, rt: Runtime, bridge_id: str, alert_id: str,
+                note: str | None) -> AlertOut:
+    """Acknowledge an open alert; the drift test's next crossing opens a new one.
+
+    Raises
+    ------
+    NotFound
+        No such alert on the bridge.
+    Conflict
+        Already acknowledged.
+    """
+    rt.bridge(bridge_id)
+    with rt.monitor.lock:
+        row = session.get(AlertRow, alert_id)
+        if row is None or row.bridge_id != bridge_id:
+            raise NotFound(f"alert {alert_id!r} not found on bridge {bridge_id!r}")
+        if row.acknowledged_at is not None:
+            raise Conflict(f"alert {alert_id!r} was acknowledged at "
+                           f"{row.acknowledged_at.isoformat()}")
+        row.acknowledged_at = utcnow()
+        row.acknowledgement_note = note
+        session.commit()
+        rt.monitor.forget_open(bridge_id, row.output, row.direction)
+    return _alert_out(row)
