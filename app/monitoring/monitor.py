@@ -287,8 +287,8 @@ class Monitor:
                     row.upper, row.lower, row.n_passages)
                 if row.last_z is not None:
                     self._last_z[(row.bridge_id, row.output)] = row.last_z
-            for row in conn.execute(select(AlertRow).where(AlertRow.acknowledged_at.is_(None))):
-                self._open[(row.bridge_id, row.output, row.direction)] = row.id
+            for alert in conn.execute(select(AlertRow).where(AlertRow.acknowledged_at.is_(None))):
+                self._open[(alert.bridge_id, alert.output, alert.direction)] = alert.id
             stored = {r.bridge_id: r for r in conn.execute(select(StatePosteriorRow))}
         for bridge_id, model in models.items():
             grid = self.grid(model)

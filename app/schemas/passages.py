@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, Strict, StrictBool, model_validator
 from pydantic_core import PydanticCustomError
@@ -37,7 +37,7 @@ MEASURED_RANGES: dict[str, Range] = {
 }
 
 
-def _measured(name: str, what: str) -> object:
+def _measured(name: str, what: str) -> Any:
     return Field(None, description=f"Measured {what}, in {MEASURED_RANGES[name].text()}.")
 
 

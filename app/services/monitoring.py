@@ -161,7 +161,7 @@ def alerts(session: Session, rt: Runtime, bridge_id: str,
 def _alert_out(row: AlertRow) -> AlertOut:
     return AlertOut(
         id=row.id, bridge_id=row.bridge_id, output=row.output,
-        direction=row.direction,  # type: ignore[arg-type]
+        direction=row.direction,
         statistic=row.statistic, threshold=row.threshold, passage_id=row.passage_id,
         passed_at=row.passed_at, raised_at=row.raised_at, n_crossings=row.n_crossings,
         last_passage_id=row.last_passage_id, last_crossed_at=row.last_crossed_at,

@@ -248,8 +248,10 @@ CSV_COLUMNS = (
     ]
     + sorted(KNOWN_OUTPUTS)
     + [f"{name}_characteristic" for name in sorted(KNOWN_OUTPUTS)]
+    + [f"{name}_measured" for name in sorted(KNOWN_OUTPUTS)]
+    + [f"{name}_z" for name in sorted(KNOWN_OUTPUTS)]
     + ["characteristic_quantile", "governing_criterion", "max_utilisation", "verdict",
-       "verdict_reason", "in_domain", "model_id"]
+       "verdict_reason", "in_domain", "anomalies", "monitored", "model_id"]
 )
 
 
@@ -293,7 +295,9 @@ def _csv_rows(rt: Runtime, stmt: Select[PassageRow], after: int) -> Iterator[str
         for row in rows:
             a = row.answer
             values = {**a, **a["inputs"], **{r["name"]: r["value"] for r in a["responses"]},
-                      **{f"{r['name']}_characteristic": r.get("characteristic_value")
-                         for r in a["responses"]}}
+                      **{f"{r['name']}_{suffix}": r.get(key) for r in a["responses"]
+                         for suffix, key in (("characteristic", "characteristic_value"),
+                                             ("measured", "measured"), ("z", "z"))},
+                      "anomalies": " ".join(a.get("anomalies", []))}
             yield ",".join(_csv_cell(values.get(c)) for c in CSV_COLUMNS) + "\r\n"
         after = rows[-1].seq

@@ -37,8 +37,9 @@ def test_openapi_has_an_example_for_every_post_body(client: TestClient) -> None:
     with_body = [(p, op) for p, op in posts if "requestBody" in op]
     assert len(with_body) >= 5, [p for p, _ in with_body]
     for path, op in with_body:
-        ref = op["requestBody"]["content"]["application/json"]["schema"]["$ref"]
-        name = ref.rsplit("/", 1)[-1]
+        schema = op["requestBody"]["content"]["application/json"]["schema"]
+        refs = [s["$ref"] for s in schema.get("anyOf", [schema]) if "$ref" in s]  # optional body
+        name = refs[0].rsplit("/", 1)[-1]
         assert schemas[name].get("examples"), f"{path}: {name} has no example"
     assert client.get("/docs").status_code == 200
 

@@ -83,3 +83,11 @@ def test_simcore_bridge_config_is_a_valid_simcore_bridge() -> None:
     config = simcore_bridge_config(to_out(row))
     assert BridgeConfig(**config) == BridgeConfig(), "the default bridge is the paper's"
     assert PassageConfig.model_validate({"bridge": config}).bridge == BridgeConfig()
+
+
+def test_sensor_noise_defaults_equal_simcores_stream_noise() -> None:
+    from app.schemas.bridges import DEFAULT_SENSOR_NOISE
+    from simcore.stream import DEFAULT_SENSOR_NOISE as STREAM_NOISE
+
+    for name, (absolute, relative) in STREAM_NOISE.items():
+        assert DEFAULT_SENSOR_NOISE[name] == {"absolute": absolute, "relative": relative}

@@ -9,6 +9,8 @@ import pytest
 from sqlalchemy import func, select
 
 from app.db import make_engine, migrate
+from app.monitoring.cusum import CusumParams
+from app.monitoring.monitor import Monitor
 from app.orm import PassageRow, utcnow
 from app.writer import DuplicatePassage, PassageWriter
 
@@ -24,7 +26,7 @@ def test_concurrent_writes_share_commits_and_conflicts_stay_local(tmp_path: Path
     url = f"sqlite:///{tmp_path / 'w.db'}"
     migrate(url)
     engine = make_engine(url)
-    writer = PassageWriter(engine, max_rows=500)
+    writer = PassageWriter(engine, max_rows=500, monitor=Monitor(engine, CusumParams()))
     writer.start()
 
     async def grouped() -> None:
@@ -57,7 +59,8 @@ def test_sqlite_is_wal_and_synchronous_full(tmp_path: Path) -> None:
 def test_stop_drains_the_queue(tmp_path: Path, n: int) -> None:
     url = f"sqlite:///{tmp_path / 'd.db'}"
     migrate(url)
-    writer = PassageWriter(make_engine(url), max_rows=10)
+    engine = make_engine(url)
+    writer = PassageWriter(engine, max_rows=10, monitor=Monitor(engine, CusumParams()))
     writer.start()
 
     async def scenario() -> None:
