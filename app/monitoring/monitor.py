@@ -22,7 +22,7 @@ from datetime import datetime
 from typing import Any
 
 import numpy as np
-from sqlalchemy import Connection, Engine, func, insert, select, update
+from sqlalchemy import Connection, Engine, bindparam, func, insert, select, update
 
 from app.monitoring import posterior
 from app.monitoring.cusum import CusumParams, CusumState, step
@@ -34,6 +34,9 @@ log = logging.getLogger(__name__)
 
 #: Passages between two checkpoints of a bridge's likelihood sums.
 CHECKPOINT_EVERY = 50
+
+_UPDATE_DRIFT_TEST = update(DriftTestRow).where(
+    DriftTestRow.bridge_id == bindparam("b_bridge"), DriftTestRow.output == bindparam("b_output"))
 
 
 @dataclass(frozen=True)
@@ -55,17 +58,16 @@ class Likelihood:
     n_passages: int = 0
     sums: dict[str, np.ndarray] = field(default_factory=dict)
 
-    def add(self, output: str, sums: np.ndarray) -> None:
-        """Add one measurement's ``(3, n_e, n_damping)`` sums of ``output``."""
-        if output in self.sums:
-            self.sums[output] += sums
-        else:
-            self.sums[output] = sums.copy()
+    def of(self, output: str, shape: tuple[int, ...]) -> np.ndarray:
+        """The ``(3, n_e, n_damping)`` sums of ``output`` (zeros at first)."""
+        if output not in self.sums:
+            self.sums[output] = np.zeros(shape)
+        return self.sums[output]
 
     def merge(self, other: Likelihood) -> None:
         """Add another batch of the same bridge and model version."""
         for output, sums in other.sums.items():
-            self.add(output, sums)
+            self.of(output, sums.shape)[...] += sums
         self.n_passages += other.n_passages
 
 
@@ -168,15 +170,17 @@ class Monitor:
         rows = np.vstack([grid.coarse_rows(p.features, names) for p in passages])
         pred = model.predict_bulk(rows, ["log_location", "log_scale_passage"])
         per = len(grid.coarse_e) * len(grid.coarse_damping)
+        shape = (len(posterior.SUMS), *grid.shape)
         for i, p in enumerate(passages):
             cols = [model.outputs.index(o) for o in p.measured]
             block = slice(i * per, (i + 1) * per)
-            mu = grid.refine(pred["log_location"][block, cols].T)
-            sa = grid.refine(pred["log_scale_passage"][block, cols].T)
+            both = grid.refine(np.concatenate([pred["log_location"][block, cols].T,
+                                               pred["log_scale_passage"][block, cols].T]))
+            mu, sa = both[:len(cols)], both[len(cols):]
             for k, (output, value) in enumerate(p.measured.items()):
-                out.add(output, posterior.contribution(
-                    value, mu[k], sa[k], model.card.output(output).surrogate_log_std,
-                    p.noise[output]))
+                posterior.accumulate(out.of(output, shape), value, mu[k], sa[k],
+                                     model.card.output(output).surrogate_log_std,
+                                     p.noise[output])
         return out
 
     # --- the writer's transaction ------------------------------------------------------
@@ -211,16 +215,16 @@ class Monitor:
                             conn.execute(update(AlertRow).where(AlertRow.id == alert_id).values(
                                 n_crossings=AlertRow.n_crossings + 1,
                                 last_passage_id=res.passage_id, last_crossed_at=now))
-        for (bridge_id, output), state in tests.items():
-            values = {"upper": state.upper, "lower": state.lower,
-                      "n_passages": state.n_passages, "last_z": last_z[(bridge_id, output)],
-                      "updated_at": now}
-            done = conn.execute(update(DriftTestRow).where(
-                DriftTestRow.bridge_id == bridge_id, DriftTestRow.output == output
-            ).values(**values))
-            if done.rowcount == 0:
-                conn.execute(insert(DriftTestRow).values(bridge_id=bridge_id, output=output,
-                                                         **values))
+        rows = [{"b_bridge": b, "b_output": o, "upper": st.upper, "lower": st.lower,
+                 "n_passages": st.n_passages, "last_z": last_z[(b, o)], "updated_at": now}
+                for (b, o), st in tests.items()]
+        known = [r for r in rows if (r["b_bridge"], r["b_output"]) in self._tests]
+        if known:  # memory mirrors the table: a known key has its row
+            conn.execute(_UPDATE_DRIFT_TEST, known)
+        new = [{"bridge_id": r.pop("b_bridge"), "output": r.pop("b_output"), **r}
+               for r in rows if (r["b_bridge"], r["b_output"]) not in self._tests]
+        if new:
+            conn.execute(insert(DriftTestRow), new)
         likelihoods = [lk for batch in batches for lk in batch.likelihoods.values()]
         return Staged(tests, last_z, opened, likelihoods)
 

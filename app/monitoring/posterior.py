@@ -1,25 +1,28 @@
 """Grid posterior of the bridge's E and damping from measured passages.
 
 The state :math:`\\theta = (E, \\zeta)` lives on a fixed grid over the model's validated
-ranges. For a measured response :math:`y_m` of output :math:`o` the log-scale residual is
-:math:`r(\\theta) = \\ln y_m - \\mu_o(\\theta)` with variance
-:math:`v(\\theta) = \\sigma_a^2(\\theta) + \\sigma_e^2 + \\sigma_n^2` (irregularity scatter,
-surrogate error and sensor noise; :mod:`app.monitoring.residuals`). The surrogate's error is
-also counted once more as a bias :math:`b_o \\sim N(0, \\sigma_e^2)` shared by all passages of
-the bridge, integrated out analytically:
+ranges. For a measured response :math:`y_m` of output :math:`o` the likelihood is one
+passage's predictive distribution with the sensor noise (:mod:`app.monitoring.residuals`):
+:math:`\\ln y_m \\sim N(\\mu_o(\\theta), v)`,
+:math:`v = \\sigma_a^2(\\theta) + \\sigma_e^2 + \\sigma_n^2`. Passages are independent given
+:math:`\\theta`, so each adds its log density to a sum per grid point (order-free, additive);
+the posterior is the inspected state's Normal prior (truncated to the grid) times the
+likelihood.
 
-.. math::
+That is the *statistical* uncertainty; it shrinks like :math:`1/\\sqrt{n}`. The surrogate's
+own error is systematic for a bridge (the same network answers every passage), so it bounds
+how precisely any number of passages can name :math:`\\theta`: an output error
+:math:`\\sigma_{e,o}` moves the best-fitting state by
+:math:`J^{-1} b`, with :math:`J_{o,j} = \\partial \\bar\\mu_o / \\partial \\ln \\theta_j`
+the sensitivity of the passages' mean log response. Its covariance on the log scale,
 
-    \\ln L_o(\\theta) = A + \\frac{\\sigma_e^2 S_1^2}{2 (1 + \\sigma_e^2 S_0)}
-    - \\tfrac12 \\ln(1 + \\sigma_e^2 S_0), \\quad
-    A = -\\tfrac12 \\sum_i \\Big(\\frac{r_i^2}{v_i} + \\ln v_i\\Big), \\;
-    S_0 = \\sum_i \\frac{1}{v_i}, \\; S_1 = \\sum_i \\frac{r_i}{v_i}.
+.. math::  \\Sigma_{sys} = (J^T \\Sigma_e^{-1} J + P_0^{-1})^{-1},
 
-Each passage adds to the three sums :math:`(A, S_0, S_1)` per grid point, so the update is
-additive and order-free. The card does not say how its :math:`\\sigma_e` splits into a part
-shared by a bridge's passages and a part that varies between them; counting it fully in both
-is the conservative choice (docs/monitoring.md shows the coverage it buys). The posterior is
-the inspected state's Normal prior (truncated to the grid) times :math:`\\prod_o L_o`.
+(:math:`P_0` the prior's log-scale covariance, which bounds directions the data do not
+inform) is added to the posterior by convolving each marginal with
+:math:`N(0, \\theta^2 \\Sigma_{sys,jj})` (:func:`systematic_covariance`). docs/monitoring.md
+shows why (the statistical posterior alone covered the true E in half of the repeats at
+E = 0.85 x nominal) and what coverage the floor buys.
 
 The surrogate runs on a coarse grid per passage; :math:`\\mu` and :math:`\\sigma_a` are
 carried to the fine grid by cubic splines (tensor product, precomputed matrices).
@@ -38,8 +41,11 @@ from app.monitoring.residuals import log_noise_variance
 #: Grid sizes: coarse (surrogate runs) and fine (posterior) in E and in damping.
 COARSE_E, COARSE_DAMPING = 31, 6
 FINE_E, FINE_DAMPING = 241, 21
-#: Accumulated sums per grid point, in this order along axis 0 of a contribution.
-SUMS = ("a", "s0", "s1")
+#: Accumulated sums per grid point, in this order along axis 0: the log likelihood and the
+#: sum of the passages' mu (for the sensitivities J).
+SUMS = ("log_likelihood", "mu")
+#: Smallest surrogate error (log scale) used for the systematic floor (cards may state 0).
+MIN_SURROGATE_LOG_STD = 0.005
 #: A posterior standard deviation below this fraction of the prior's counts as identified.
 IDENTIFIED_STD_RATIO = 0.7
 
@@ -79,11 +85,13 @@ class StateGrid:
 
     def coarse_rows(self, fixed: Mapping[str, float], features: Sequence[str]) -> np.ndarray:
         """Surrogate input rows over the coarse grid (E-major), other features ``fixed``."""
-        e, d = np.meshgrid(self.coarse_e, self.coarse_damping, indexing="ij")
-        columns = {"elastic_modulus_pa": e.ravel(), "damping_ratio": d.ravel()}
-        n = e.size
-        return np.column_stack([columns[f] if f in columns else np.full(n, fixed[f])
-                                for f in features])
+        n = len(self.coarse_e) * len(self.coarse_damping)
+        columns = {"elastic_modulus_pa": np.repeat(self.coarse_e, len(self.coarse_damping)),
+                   "damping_ratio": np.tile(self.coarse_damping, len(self.coarse_e))}
+        rows = np.empty((n, len(features)))
+        for j, f in enumerate(features):
+            rows[:, j] = columns[f] if f in columns else fixed[f]
+        return rows
 
     def refine(self, coarse: np.ndarray) -> np.ndarray:
         """Values ``(..., n_coarse_e * n_coarse_damping)`` (E-major) on the fine grid,
@@ -92,30 +100,63 @@ class StateGrid:
         return (self.e_map @ grid) @ self.damping_map.T
 
 
-def contribution(
+def accumulate(
+    sums: np.ndarray,
     measured: float,
     log_location: np.ndarray,
     log_scale_passage: np.ndarray,
     surrogate_log_std: float,
     noise: Mapping[str, float],
-) -> np.ndarray:
-    """One measurement's ``(3, n_e, n_damping)`` sums ``(A, S0, S1)`` (module docstring).
+) -> None:
+    """Add one measurement to ``sums`` ``(2, n_e, n_damping)`` in place (:data:`SUMS`).
 
-    ``log_location`` and ``log_scale_passage`` are :math:`\\mu` and :math:`\\sigma_a` on the
-    fine grid.
+    ``log_location`` and ``log_scale_passage`` are :math:`\\mu` and :math:`\\sigma_a` on
+    the fine grid (``log_scale_passage`` is overwritten: scratch space). The log density
+    drops the constant :math:`-\\frac12 \\ln 2\\pi`.
     """
-    v = log_scale_passage**2 + surrogate_log_std**2 + log_noise_variance(measured, noise)
+    sums[1] += log_location
+    v = np.square(log_scale_passage, out=log_scale_passage)
+    v += surrogate_log_std**2 + log_noise_variance(measured, noise)
     r = np.log(measured) - log_location
-    inv = 1.0 / v
-    return np.stack([-0.5 * (r * r * inv + np.log(v)), inv, r * inv])
+    r *= r
+    r /= v
+    r += np.log(v)
+    r *= -0.5
+    sums[0] += r
 
 
-def log_likelihood(sums: np.ndarray, surrogate_log_std: float) -> np.ndarray:
-    """:math:`\\ln L_o` on the fine grid from accumulated ``(A, S0, S1)``, the shared bias
-    integrated out."""
-    a, s0, s1 = sums
-    se2 = surrogate_log_std**2
-    return a + 0.5 * se2 * s1 * s1 / (1.0 + se2 * s0) - 0.5 * np.log1p(se2 * s0)
+def systematic_covariance(
+    mean_mu: Mapping[str, np.ndarray],
+    surrogate_log_std: Mapping[str, float],
+    grid: StateGrid,
+    at: tuple[int, int],
+    prior_log_std: tuple[float, float],
+) -> np.ndarray:
+    """:math:`\\Sigma_{sys}` (2 x 2, log scale of E and damping) at grid index ``at``.
+
+    ``mean_mu`` holds each measured output's mean :math:`\\mu` over the passages on the fine
+    grid; its derivatives in :math:`\\ln E` and :math:`\\ln \\zeta` are the sensitivities.
+    """
+    info = np.diag([1.0 / prior_log_std[0] ** 2, 1.0 / prior_log_std[1] ** 2])
+    ln_e, ln_d = np.log(grid.elastic_modulus_pa), np.log(grid.damping_ratio)
+    for output, mu in mean_mu.items():
+        d_e, d_d = np.gradient(mu, ln_e, ln_d)
+        j = np.array([d_e[at], d_d[at]])
+        info += np.outer(j, j) / max(surrogate_log_std[output], MIN_SURROGATE_LOG_STD) ** 2
+    return np.asarray(np.linalg.inv(info))
+
+
+def widened(weights: np.ndarray, nodes: np.ndarray, std: float) -> np.ndarray:
+    """A marginal density on uniform ``nodes`` convolved with :math:`N(0, std^2)`
+    (absolute units; mass pushed past the grid's ends is dropped, then renormalised)."""
+    step = nodes[1] - nodes[0]
+    if std < 0.05 * step:
+        return weights / weights.sum()
+    half = int(np.ceil(5 * std / step))
+    kernel = np.exp(-0.5 * (np.arange(-half, half + 1) * step / std) ** 2)
+    out = np.convolve(weights / weights.sum(), kernel / kernel.sum(), mode="full")
+    out = out[half: half + len(weights)]
+    return out / out.sum()
 
 
 @dataclass(frozen=True)

@@ -16,8 +16,15 @@ class ParameterEstimate(BaseModel):
     """Posterior of one state parameter (SI units), with the prior it started from."""
 
     mean: float
-    std: float
+    std: float = Field(description="Total: the passages' statistics and the model error.")
     ci95: tuple[float, float] = Field(description="Central 95 % credible interval.")
+    statistical_std: float = Field(
+        description="From the passages alone; shrinks like 1/sqrt(n_passages)."
+    )
+    model_error_std: float = Field(
+        description="Floor from the surrogate's own error (systematic for the bridge: more "
+        "passages do not reduce it; docs/monitoring.md)."
+    )
     prior_mean: float = Field(description="Prior (the inspected state, truncated to the grid).")
     prior_std: float
     identified: bool = Field(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import uuid
 
+import numpy as np
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
@@ -42,20 +43,35 @@ def _estimates(rt: Runtime, bridge: BridgeOut) -> tuple[dict[str, ParameterEstim
     if grid is None or epoch is None:
         raise Conflict(f"bridge {bridge.id!r}: model {model.model_id} does not take E and "
                        "damping as features, so no state can be learnt")
-    prior = posterior.log_prior(grid, (bridge.elastic_modulus_pa, bridge.damping_ratio),
-                                (bridge.elastic_modulus_std_pa, bridge.damping_ratio_std))
+    means = (bridge.elastic_modulus_pa, bridge.damping_ratio)
+    stds = (bridge.elastic_modulus_std_pa, bridge.damping_ratio_std)
+    prior = posterior.log_prior(grid, means, stds)
     log_post = prior.copy()
-    for output, sums in epoch.likelihood.sums.items():
-        log_post += posterior.log_likelihood(sums, model.card.output(output).surrogate_log_std)
+    for sums in epoch.likelihood.sums.values():
+        log_post += sums[0]
     weights, prior_weights = posterior.normalised(log_post), posterior.normalised(prior)
+    axes = (("elastic_modulus_pa", 1, grid.elastic_modulus_pa),
+            ("damping_ratio", 0, grid.damping_ratio))
+    stat = {name: posterior.marginal(weights.sum(axis=axis), nodes)
+            for name, axis, nodes in axes}
+    n = epoch.likelihood.n_passages
+    floor = np.zeros((2, 2))
+    if n:
+        at = tuple(int(np.argmin(np.abs(nodes - stat[name].mean))) for name, _, nodes in axes)
+        floor = posterior.systematic_covariance(
+            {o: sums[1] / n for o, sums in epoch.likelihood.sums.items()},
+            {o: model.card.output(o).surrogate_log_std for o in epoch.likelihood.sums},
+            grid, (at[0], at[1]), (stds[0] / means[0], stds[1] / means[1]))
     estimates = {}
-    for axis, name, nodes in ((1, "elastic_modulus_pa", grid.elastic_modulus_pa),
-                              (0, "damping_ratio", grid.damping_ratio)):
-        post = posterior.marginal(weights.sum(axis=axis), nodes)
+    for j, (name, axis, nodes) in enumerate(axes):
+        model_error = stat[name].mean * float(np.sqrt(floor[j, j]))
+        post = posterior.marginal(
+            posterior.widened(weights.sum(axis=axis), nodes, model_error), nodes)
         pri = posterior.marginal(prior_weights.sum(axis=axis), nodes)
         estimates[name] = ParameterEstimate(
-            mean=post.mean, std=post.std, ci95=post.ci95, prior_mean=pri.mean,
-            prior_std=pri.std, identified=post.std < posterior.IDENTIFIED_STD_RATIO * pri.std,
+            mean=post.mean, std=post.std, ci95=post.ci95, statistical_std=stat[name].std,
+            model_error_std=model_error, prior_mean=pri.mean, prior_std=pri.std,
+            identified=post.std < posterior.IDENTIFIED_STD_RATIO * pri.std,
             at_domain_boundary=post.at_domain_boundary)
     return estimates, epoch
 

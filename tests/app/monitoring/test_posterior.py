@@ -12,22 +12,42 @@ from app.surrogate import Surrogate
 from tests.app.conftest import SHIPPED_MODELS
 
 
-def test_shared_bias_likelihood_equals_the_multivariate_normal_density() -> None:
+def test_accumulated_log_likelihood_equals_the_normal_log_densities() -> None:
+    grid = StateGrid.over((27e9, 42e9), (0.01, 0.035))
     rng = np.random.default_rng(3)
-    n, se = 7, 0.03
-    r = rng.normal(0.02, 0.05, n)
-    v = rng.uniform(0.001, 0.004, n)
-    sums = np.array([-0.5 * np.sum(r * r / v + np.log(v)), np.sum(1 / v), np.sum(r / v)])
-    ours = posterior.log_likelihood(sums, se)
-    # independent: r ~ N(0, diag(v) + se^2 11^T); the constant -n/2 ln(2 pi) is dropped
-    cov = np.diag(v) + se**2 * np.ones((n, n))
-    exact = stats.multivariate_normal(np.zeros(n), cov).logpdf(r) + 0.5 * n * np.log(2 * np.pi)
-    assert ours == pytest.approx(exact, abs=1e-9)
+    sums = np.zeros((len(posterior.SUMS), *grid.shape))
+    noise = {"absolute": 1e-5, "relative": 0.02}
+    expected = np.zeros(grid.shape)
+    mus = []
+    for _ in range(5):
+        y = float(rng.uniform(5e-4, 9e-4))
+        mu = rng.normal(np.log(7e-4), 0.1, grid.shape)
+        sa = rng.uniform(0.02, 0.05, grid.shape)
+        # independent: ln y ~ N(mu, sa^2 + se^2 + (a/y)^2 + r^2); the constant is dropped
+        scale = np.sqrt(sa**2 + 0.03**2 + (1e-5 / y) ** 2 + 0.02**2)
+        expected += stats.norm.logpdf(np.log(y), mu, scale) + 0.5 * np.log(2 * np.pi)
+        mus.append(mu)
+        posterior.accumulate(sums, y, mu.copy(), sa.copy(), 0.03, noise)
+    np.testing.assert_allclose(sums[0], expected, rtol=1e-12)
+    np.testing.assert_allclose(sums[1], np.sum(mus, axis=0), rtol=1e-12)
 
 
-def test_no_surrogate_error_leaves_the_independent_likelihood() -> None:
-    sums = np.array([-3.2, 900.0, 12.0])
-    assert posterior.log_likelihood(sums, 0.0) == pytest.approx(-3.2, abs=1e-12)
+def test_systematic_floor_of_a_response_inverse_in_e() -> None:
+    grid = StateGrid.over((27e9, 42e9), (0.01, 0.035))
+    e, _ = np.meshgrid(grid.elastic_modulus_pa, grid.damping_ratio, indexing="ij")
+    mu = np.log(1e7 / e)  # static deflection ~ 1/E: J = (-1, 0)
+    cov = posterior.systematic_covariance({"d": mu}, {"d": 0.03}, grid, (100, 10), (0.08, 0.15))
+    # closed form: information 1/0.03^2 + 1/0.08^2 along ln E, the prior's alone along damping
+    assert cov[0, 0] == pytest.approx(1 / (1 / 0.03**2 + 1 / 0.08**2), rel=1e-6)
+    assert cov[1, 1] == pytest.approx(0.15**2, rel=1e-6)
+
+
+def test_widening_adds_the_variances() -> None:
+    nodes = np.linspace(27e9, 42e9, 241)
+    density = stats.norm.pdf(nodes, 33e9, 0.3e9)
+    m = posterior.marginal(posterior.widened(density, nodes, 0.4e9), nodes)
+    assert m.std == pytest.approx(0.5e9, rel=0.01)  # sqrt(0.3^2 + 0.4^2)
+    assert m.mean == pytest.approx(33e9, rel=1e-6)
 
 
 def test_spline_maps_reproduce_a_cubic_exactly() -> None:
