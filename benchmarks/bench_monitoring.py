@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from bench_service import Conn, free_port, start_server
+from bench_service import free_port, start_server, steady
 from matplotlib.figure import Figure
 from report import replace_section
 
@@ -109,6 +109,7 @@ def run_stream(passages: list[dict[str, Any]], trace: bool) -> dict[str, Any]:
             if trace or n in CHECKS:
                 states[n] = client.call("GET", f"{BRIDGE}/state")
         alerts = client.call("GET", f"{BRIDGE}/alerts")
+        client.http.close()  # uvicorn's graceful shutdown waits for open connections
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=30)
@@ -133,49 +134,20 @@ def update_cost_ms(passages: list[dict[str, Any]], n: int = 500) -> float:
     return statistics.median(times)
 
 
-async def steady_measured(port: int, passages: list[dict[str, Any]], rate: float,
-                          seconds: float) -> dict[str, float]:
-    """Open-loop measured passages at ``rate`` req/s; latency percentiles, ms."""
-    pool: asyncio.Queue[Conn] = asyncio.Queue()
-    for _ in range(16):
-        pool.put_nowait(await Conn.open(port))
-    lat: list[float] = []
-    errors = 0
-
-    async def one(i: int) -> None:
-        nonlocal errors
-        conn = await pool.get()
-        body = {k: v for k, v in passages[i % len(passages)].items() if k != "client_passage_id"}
-        t = time.perf_counter()
-        status, _ = await conn.post("/v1/passages", json.dumps(body).encode())
-        lat.append((time.perf_counter() - t) * 1e3)
-        errors += status != 201
-        pool.put_nowait(conn)
-
-    n = int(rate * seconds)
-    t0 = time.perf_counter()
-    tasks = []
-    for i in range(n):
-        delay = t0 + i / rate - time.perf_counter()
-        if delay > 0:
-            await asyncio.sleep(delay)
-        tasks.append(asyncio.create_task(one(i)))
-    await asyncio.gather(*tasks)
-    while not pool.empty():
-        pool.get_nowait().close()
-    q = statistics.quantiles(lat, n=100)
-    return {"p50_ms": statistics.median(lat), "p99_ms": q[98], "errors": errors}
-
-
 def ingest(passages: list[dict[str, Any]], seconds: float) -> dict[str, float]:
+    """POST measured passages at 100 req/s after a warm-up; latency percentiles, ms."""
     work = Path(tempfile.mkdtemp(prefix="bench-monitoring-ingest-"))
     port = free_port()
     proc = start_server(work / "i.db", MODELS, port)
     try:
         time.sleep(1.0)
         # warm-up: the first measured passage builds the float32 bulk graph (once per process)
-        asyncio.run(steady_measured(port, passages, 50.0, 2.0))
-        return asyncio.run(steady_measured(port, passages, 100.0, seconds))
+        def body(i: int) -> bytes:
+            p = passages[i % len(passages)]
+            return json.dumps({k: v for k, v in p.items() if k != "client_passage_id"}).encode()
+
+        asyncio.run(steady(port, 50.0, 2.0, body))
+        return asyncio.run(steady(port, 100.0, seconds, body))
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=30)
@@ -229,10 +201,11 @@ def run(args: argparse.Namespace) -> str:
             results[name].append(out)
             if repeat == 0:
                 traces[name] = out
-            print(f"{name} repeat {repeat}: {len(out['alerts'])} alert(s)", flush=True)
+            print(f"{time.strftime('%H:%M:%S')} {name} repeat {repeat}: "
+                  f"{len(out['alerts'])} alert(s)", flush=True)
     committed = load(NAMES[1])[0]
     cost = update_cost_ms(committed)
-    steady = ingest(committed, args.steady_s)
+    at_rate = ingest(committed, args.steady_s)
     if args.write:
         figures(traces, metas)
 
@@ -304,10 +277,10 @@ def run(args: argparse.Namespace) -> str:
         f"| posterior update of one passage (in-process, median of 500) | {cost:.2f} ms | "
         f"<= 1 ms | {ok(cost <= 1)} |",
         f"| POST /v1/passages with measured values at 100 req/s, p50 | "
-        f"{steady['p50_ms']:.2f} ms | <= 5 ms | {ok(steady['p50_ms'] <= 5)} |",
-        f"| same, p99 | {steady['p99_ms']:.2f} ms | (<= 20 ms for plain passages) | "
-        f"{ok(steady['p99_ms'] <= 20)} |",
-        f"| errors at 100 req/s | {steady['errors']} | 0 | {ok(steady['errors'] == 0)} |",
+        f"{at_rate['p50_ms']:.2f} ms | <= 5 ms | {ok(at_rate['p50_ms'] <= 5)} |",
+        f"| same, p99 | {at_rate['p99_ms']:.2f} ms | (<= 20 ms for plain passages) | "
+        f"{ok(at_rate['p99_ms'] <= 20)} |",
+        f"| errors at 100 req/s | {at_rate['errors']} | 0 | {ok(at_rate['errors'] == 0)} |",
         "",
     ]
     return "\n".join(lines)

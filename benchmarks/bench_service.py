@@ -30,6 +30,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from report import replace_section
@@ -101,8 +102,10 @@ def ack_id(body: bytes) -> str:
     return body[start:body.index(b'"', start)].decode()
 
 
-async def steady(port: int, rate: float, seconds: float) -> dict[str, float]:
-    """Open-loop arrivals at ``rate`` req/s; returns latency percentiles in ms."""
+async def steady(port: int, rate: float, seconds: float,
+                 body: Callable[[int], bytes] = passage_body) -> dict[str, float]:
+    """Open-loop arrivals at ``rate`` req/s of request bodies ``body(i)``; returns latency
+    percentiles in ms."""
     pool: asyncio.Queue[Conn] = asyncio.Queue()
     for _ in range(16):
         pool.put_nowait(await Conn.open(port))
@@ -113,7 +116,7 @@ async def steady(port: int, rate: float, seconds: float) -> dict[str, float]:
         nonlocal errors
         conn = await pool.get()
         t = time.perf_counter()
-        status, _ = await conn.post("/v1/passages", passage_body(i))
+        status, _ = await conn.post("/v1/passages", body(i))
         lat.append((time.perf_counter() - t) * 1e3)
         errors += status != 201
         pool.put_nowait(conn)

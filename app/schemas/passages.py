@@ -26,14 +26,16 @@ CarbodyMassKg = Annotated[float, Strict(), PASSAGE_RANGES["carbody_mass_kg"]]
 ElasticModulusPa = Annotated[float, Strict(), PASSAGE_RANGES["elastic_modulus_pa"]]
 DampingRatio = Annotated[float, Strict(), PASSAGE_RANGES["damping_ratio"]]
 
-#: Physically possible measured responses (SI units; a maximum of an absolute value is > 0).
+#: Physically possible measured responses (SI units). A maximum of an absolute value is > 0;
+#: below 1e-9 (1 nm, 1e-9 m/s^2) it is under any sensor's resolution, and the log-scale noise
+#: (a / y)^2 of docs/monitoring.md stays finite.
 MEASURED_RANGES: dict[str, Range] = {
-    "max_midspan_displacement_m": Range(0, 1, low_open=True),
-    "max_deck_acceleration_m_s2": Range(0, 1000, low_open=True),
-    "max_wheel_unloading_rate": Range(0, 10, low_open=True),
-    "max_derailment_coefficient": Range(0, 10, low_open=True),
-    "max_carbody_vertical_acceleration_m_s2": Range(0, 1000, low_open=True),
-    "max_carbody_lateral_acceleration_m_s2": Range(0, 1000, low_open=True),
+    "max_midspan_displacement_m": Range(1e-9, 1),
+    "max_deck_acceleration_m_s2": Range(1e-9, 1000),
+    "max_wheel_unloading_rate": Range(1e-9, 10),
+    "max_derailment_coefficient": Range(1e-9, 10),
+    "max_carbody_vertical_acceleration_m_s2": Range(1e-9, 1000),
+    "max_carbody_lateral_acceleration_m_s2": Range(1e-9, 1000),
 }
 
 

@@ -10,7 +10,7 @@ from sqlalchemy.orm import Session
 
 from app.errors import Conflict, InvalidInput, NotFound
 from app.monitoring import posterior
-from app.monitoring.monitor import Epoch
+from app.monitoring.monitor import Epoch, Likelihood
 from app.orm import AlertRow, BridgeRow, StateAdoptionRow, utcnow
 from app.runtime import Runtime
 from app.schemas.bridges import BridgeOut, state_std_error
@@ -39,10 +39,12 @@ def _estimates(rt: Runtime, bridge: BridgeOut) -> tuple[dict[str, ParameterEstim
     """Posterior and prior summaries of E and damping, and a copy of the bridge's epoch."""
     model = rt.models.get(bridge.id)
     grid = rt.monitor.grid(model)
-    epoch = rt.monitor.epoch(bridge.id)
-    if grid is None or epoch is None:
+    if grid is None:
         raise Conflict(f"bridge {bridge.id!r}: model {model.model_id} does not take E and "
                        "damping as features, so no state can be learnt")
+    # a bridge whose model was activated after start-up has no epoch before its first passage
+    epoch = rt.monitor.epoch(bridge.id) or Epoch(Likelihood(bridge.id, model.version),
+                                                 started_at=bridge.updated_at)
     means = (bridge.elastic_modulus_pa, bridge.damping_ratio)
     stds = (bridge.elastic_modulus_std_pa, bridge.damping_ratio_std)
     prior = posterior.log_prior(grid, means, stds)

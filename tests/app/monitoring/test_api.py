@@ -164,6 +164,7 @@ def test_acknowledging_an_alert(client: TestClient) -> None:
     [
         ({"max_midspan_displacement_m": -0.001}, "measured.max_midspan_displacement_m"),
         ({"max_midspan_displacement_m": 0.0}, "measured.max_midspan_displacement_m"),
+        ({"max_midspan_displacement_m": 1e-300}, "measured.max_midspan_displacement_m"),
         ({"max_deck_acceleration_m_s2": "1.0"}, "measured.max_deck_acceleration_m_s2"),
         ({"max_deck_acceleration_m_s2": 5000.0}, "measured.max_deck_acceleration_m_s2"),
         ({"deck_strain": 1e-4}, "measured.deck_strain"),
@@ -229,3 +230,22 @@ def test_sensor_noise_is_part_of_the_bridge(client: TestClient) -> None:
     resp = client.patch(BRIDGE, json=bad, headers=ADMIN)
     assert resp.status_code == 422
     assert "sensor_noise.max_deck_acceleration_m_s2.relative" in resp.json()["detail"]
+
+
+def test_a_measured_output_the_model_does_not_predict_is_422(
+    tmp_path: Path, make_settings: Callable[..., Settings]
+) -> None:
+    from tests.app.modelfactory import build_model
+
+    models = tmp_path / "two-outputs"
+    build_model(models, "paper-23m", "1", n_outputs=2)
+    with TestClient(create_app(make_settings(models_dir=models))) as c:
+        body = {"bridge_id": "paper-23m", "speed_kmh": 300.0,
+                "measured": {"max_wheel_unloading_rate": 0.2}}
+        resp = c.post("/v1/passages", json=body)
+        assert resp.status_code == 422
+        assert resp.json()["detail"].startswith("measured.max_wheel_unloading_rate: model")
+        assert c.get("/v1/passages").json()["items"] == []
+        ok = {**body, "measured": {"max_midspan_displacement_m": 0.001}}
+        assert c.post("/v1/passages", json=ok).json()["monitored"]
+        assert c.get(f"{BRIDGE}/state").json()["n_passages"] == 1
