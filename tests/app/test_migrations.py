@@ -1,5 +1,5 @@
 """Alembic: real SQLite databases of older revisions upgrade to head (bridge section, limit
-bases, job gate results, std of the inspected E and damping) and downgrade again."""
+bases, job gate results, std of the inspected E and damping, monitoring) and downgrade again."""
 
 from __future__ import annotations
 
@@ -163,3 +163,34 @@ def test_upgrade_0003_to_0004_gives_existing_bridges_the_paper_stds_and_downgrad
     assert "area_m2" in names and "limit_basis" in names, "0002's columns stay"
     assert rows == [("b1", 3.0e10, 0.021), ("paper-23m", 3.45e10, 0.02)]
     assert models == [("7",)], "rows referencing bridges are kept"
+
+
+def test_upgrade_0004_to_0005_gives_existing_bridges_the_default_sensor_noise(
+    tmp_path: Path, make_settings: Callable[..., Settings]
+) -> None:
+    path = tmp_path / "old.db"
+    url = f"sqlite:///{path}"
+    command.upgrade(_alembic(url), "0004")
+    with sqlite3.connect(path) as db:
+        db.execute("INSERT INTO bridges (id, name, span_m, elastic_modulus_pa, damping_ratio, "
+                   "limits, created_at, updated_at) VALUES ('b1', 'b1', 23.1, 3.3e10, 0.021, ?, "
+                   "'2026-12-01 00:00:00', '2026-12-01 00:00:00')", (json.dumps(LIMITS),))
+    command.upgrade(_alembic(url), "0005")
+    with sqlite3.connect(path) as db:
+        noise = json.loads(db.execute("SELECT sensor_noise FROM bridges").fetchone()[0])
+        tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+    assert noise["max_midspan_displacement_m"] == {"absolute": 1e-5, "relative": 0.02}
+    assert len(noise) == 6
+    assert {"drift_tests", "alerts", "state_posteriors", "state_adoptions"} <= tables
+    with TestClient(create_app(make_settings(database_url=url))) as client:
+        b1 = client.get("/v1/bridges/b1").json()
+        assert b1["sensor_noise"]["max_deck_acceleration_m_s2"] == {"absolute": 0.01,
+                                                                   "relative": 0.02}
+    command.downgrade(_alembic(url), "0004")
+    with sqlite3.connect(path) as db:
+        names = {row[1] for row in db.execute("PRAGMA table_info(bridges)")}
+        tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        rows = db.execute("SELECT id FROM bridges ORDER BY id").fetchall()
+    assert "sensor_noise" not in names and "elastic_modulus_std_pa" in names
+    assert not tables & {"drift_tests", "alerts", "state_posteriors", "state_adoptions"}
+    assert ("b1",) in rows

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -16,6 +17,7 @@ from fastapi.testclient import TestClient
 from app.main import create_app
 from app.settings import Settings
 from tests.app.conftest import ADMIN, SHIPPED_MODELS
+from tests.app.modelfactory import build_model
 
 STREAMS = SHIPPED_MODELS / "paper-23m" / "streams"
 BRIDGE = "/v1/bridges/paper-23m"
@@ -235,8 +237,6 @@ def test_sensor_noise_is_part_of_the_bridge(client: TestClient) -> None:
 def test_a_measured_output_the_model_does_not_predict_is_422(
     tmp_path: Path, make_settings: Callable[..., Settings]
 ) -> None:
-    from tests.app.modelfactory import build_model
-
     models = tmp_path / "two-outputs"
     build_model(models, "paper-23m", "1", n_outputs=2)
     with TestClient(create_app(make_settings(models_dir=models))) as c:
