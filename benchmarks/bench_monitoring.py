@@ -36,7 +36,7 @@ from bench_service import free_port, start_server, steady
 from matplotlib.figure import Figure
 from report import replace_section
 
-from app.monitoring.cusum import CusumParams
+from app.monitoring.cusum import CusumParams, CusumState, step
 from app.monitoring.monitor import Monitor, MonitoredPassage
 from app.surrogate import Surrogate
 
@@ -103,9 +103,12 @@ def run_stream(passages: list[dict[str, Any]], trace: bool) -> dict[str, Any]:
     proc = start_server(work / "m.db", MODELS, port)
     try:
         client = Client(port)
-        ids, states = [], {}
+        ids, states, z = [], {}, []
         for n, p in enumerate(passages, start=1):
-            ids.append(client.call("POST", "/v1/passages", p)["id"])
+            answer = client.call("POST", "/v1/passages", p)
+            ids.append(answer["id"])
+            z.append(next(r["z"] for r in answer["responses"]
+                          if r["name"] == "max_midspan_displacement_m"))
             if trace or n in CHECKS:
                 states[n] = client.call("GET", f"{BRIDGE}/state")
         alerts = client.call("GET", f"{BRIDGE}/alerts")
@@ -113,7 +116,7 @@ def run_stream(passages: list[dict[str, Any]], trace: bool) -> dict[str, Any]:
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=30)
-    return {"ids": ids, "states": states, "alerts": alerts}
+    return {"ids": ids, "states": states, "alerts": alerts, "z": z}
 
 
 def update_cost_ms(passages: list[dict[str, Any]], n: int = 500) -> float:
@@ -134,20 +137,24 @@ def update_cost_ms(passages: list[dict[str, Any]], n: int = 500) -> float:
     return statistics.median(times)
 
 
-def ingest(passages: list[dict[str, Any]], seconds: float) -> dict[str, float]:
-    """POST measured passages at 100 req/s after a warm-up; latency percentiles, ms."""
+def ingest(passages: list[dict[str, Any]], seconds: float) -> dict[str, dict[str, float]]:
+    """POST measured passages at 100 req/s after a warm-up, then the same passages without
+    their measured values (the cost without monitoring); latency percentiles, ms."""
     work = Path(tempfile.mkdtemp(prefix="bench-monitoring-ingest-"))
     port = free_port()
     proc = start_server(work / "i.db", MODELS, port)
     try:
         time.sleep(1.0)
         # warm-up: the first measured passage builds the float32 bulk graph (once per process)
-        def body(i: int) -> bytes:
+        def body(i: int, measured: bool = True) -> bytes:
             p = passages[i % len(passages)]
-            return json.dumps({k: v for k, v in p.items() if k != "client_passage_id"}).encode()
+            drop = {"client_passage_id"} | (set() if measured else {"measured"})
+            return json.dumps({k: v for k, v in p.items() if k not in drop}).encode()
 
         asyncio.run(steady(port, 50.0, 2.0, body))
-        return asyncio.run(steady(port, 100.0, seconds, body))
+        return {"measured": asyncio.run(steady(port, 100.0, seconds, body)),
+                "plain": asyncio.run(steady(port, 100.0, seconds,
+                                            lambda i: body(i, measured=False)))}
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=30)
@@ -175,16 +182,28 @@ def figures(traces: dict[str, dict[str, Any]], metas: dict[str, dict[str, Any]])
 
     fig = Figure(figsize=(7.5, 4.2))
     ax = fig.add_subplot()
+    params = CusumParams()
     for (name, trace), colour in zip(traces.items(), ("tab:green", "tab:orange", "tab:red"),
                                      strict=True):
-        n = sorted(trace["states"])
-        upper = [next(t["upper"] for t in trace["states"][k]["drift_tests"]
-                      if t["output"] == "max_midspan_displacement_m") for k in n]
-        ax.plot(n[:60], upper[:60], color=colour, marker=".", label=name)
-    ax.axhline(CusumParams().threshold, color="k", ls="--", lw=0.8, label="threshold h")
+        # the statistic before each restart, recomputed from the answers' z; it must end
+        # where the service's stored test is
+        state, values, alarms = CusumState(), [], []
+        for i, z in enumerate(trace["z"], start=1):
+            state, crossed = step(state, z, params)
+            values.append(crossed[0][1] if crossed and crossed[0][0] == "upper" else state.upper)
+            if crossed and crossed[0][0] == "upper":
+                alarms.append(i)
+        stored = next(t["upper"] for t in trace["states"][len(trace["z"])]["drift_tests"]
+                      if t["output"] == "max_midspan_displacement_m")
+        assert abs(stored - state.upper) < 1e-9, (name, stored, state.upper)
+        n = np.arange(1, 41)
+        ax.plot(n, values[:40], color=colour, marker=".", label=name)
+        ax.plot([a for a in alarms if a <= 40], [values[a - 1] for a in alarms if a <= 40],
+                "v", color=colour, ms=8)
+    ax.axhline(params.threshold, color="k", ls="--", lw=0.8, label="threshold h (alarm: v)")
     ax.set_xlabel("measured passages")
-    ax.set_ylabel("CUSUM S+ of the displacement z (restarts at each alarm)")
-    ax.legend(fontsize=8)
+    ax.set_ylabel("CUSUM S+ of the displacement z")
+    ax.legend(fontsize=8, loc="center right")
     fig.tight_layout()
     fig.savefig(FIGURES / "cusum.png", dpi=120)
 
@@ -206,6 +225,7 @@ def run(args: argparse.Namespace) -> str:
     committed = load(NAMES[1])[0]
     cost = update_cost_ms(committed)
     at_rate = ingest(committed, args.steady_s)
+    measured, plain = at_rate["measured"], at_rate["plain"]
     if args.write:
         figures(traces, metas)
 
@@ -277,10 +297,13 @@ def run(args: argparse.Namespace) -> str:
         f"| posterior update of one passage (in-process, median of 500) | {cost:.2f} ms | "
         f"<= 1 ms | {ok(cost <= 1)} |",
         f"| POST /v1/passages with measured values at 100 req/s, p50 | "
-        f"{at_rate['p50_ms']:.2f} ms | <= 5 ms | {ok(at_rate['p50_ms'] <= 5)} |",
-        f"| same, p99 | {at_rate['p99_ms']:.2f} ms | (<= 20 ms for plain passages) | "
-        f"{ok(at_rate['p99_ms'] <= 20)} |",
-        f"| errors at 100 req/s | {at_rate['errors']} | 0 | {ok(at_rate['errors'] == 0)} |",
+        f"{measured['p50_ms']:.2f} ms | <= 5 ms | {ok(measured['p50_ms'] <= 5)} |",
+        f"| same, p99 | {measured['p99_ms']:.2f} ms | (<= 20 ms for plain passages) | "
+        f"{ok(measured['p99_ms'] <= 20)} |",
+        f"| the same passages without measured values, same server, p50; p99 | "
+        f"{plain['p50_ms']:.2f} ms; {plain['p99_ms']:.2f} ms | (context) | - |",
+        f"| errors at 100 req/s | {measured['errors'] + plain['errors']} | 0 | "
+        f"{ok(measured['errors'] + plain['errors'] == 0)} |",
         "",
     ]
     return "\n".join(lines)

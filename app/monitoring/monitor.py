@@ -325,9 +325,10 @@ class Monitor:
             return
         replay = self._stored_after(bridge_id, after, model, noise)
         if replay:
-            lk = self.likelihood(model, [p for p, _ in replay])
             epoch = self._epochs[bridge_id]
-            epoch.likelihood.merge(lk)
+            for start in range(0, len(replay), 500):  # bounded memory for a long backlog
+                epoch.likelihood.merge(
+                    self.likelihood(model, [p for p, _ in replay[start:start + 500]]))
             epoch.updated_at = max(t for _, t in replay)
             self.checkpoint(bridge_id)
             log.info("%s: replayed %d measured passages into the learnt state", bridge_id,
