@@ -11,7 +11,6 @@ simcore's. Request numbers are strict JSON numbers: ``300`` and ``300.0`` pass, 
 
 from __future__ import annotations
 
-from datetime import datetime
 from typing import Annotated
 
 from pydantic import (
@@ -26,7 +25,7 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from app.limits import DEFAULT_LIMITS, LIMIT_BOUNDS
-from app.schemas.common import Range, StrictModel, with_examples
+from app.schemas.common import Range, StoredDatetime, StrictModel, with_examples
 
 #: Id of the bridge registered at start-up (the paper's 23.1 m simply supported girder).
 DEFAULT_BRIDGE_ID = "paper-23m"
@@ -421,7 +420,7 @@ class BridgeOut(BaseModel):
         "of one measurement."
     )
     active_model_version: str | None
-    updated_at: datetime
+    updated_at: StoredDatetime
 
     @computed_field  # type: ignore[prop-decorator]
     @property

@@ -130,3 +130,12 @@ ERROR_RESPONSES: dict[int | str, dict[str, object]] = {
         503: "Not ready or admin disabled",
     }.items()
 }
+
+
+def _as_utc(value: datetime) -> datetime:
+    return value.replace(tzinfo=UTC) if value.tzinfo is None else value.astimezone(UTC)
+
+
+#: A stored instant in answers: always with its zone (UTC). SQLite gives back the naive UTC
+#: value it was written with; this puts the zone back, so answers end in ``Z``.
+StoredDatetime = Annotated[datetime, AfterValidator(_as_utc)]

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-from datetime import datetime
 from typing import Annotated, Any, Literal, get_args
 
 from pydantic import BaseModel, Field, Strict
 
 from app.schemas.bridges import BRIDGE_ID_PATTERN, DEFAULT_BRIDGE_ID
-from app.schemas.common import Range, StrictModel, with_examples
+from app.schemas.common import Range, StoredDatetime, StrictModel, with_examples
 from app.vocab import JobStatus
 
 
@@ -20,7 +19,7 @@ class ModelOut(BaseModel):
     model_id: str
     active: bool
     sha256: str
-    registered_at: datetime
+    registered_at: StoredDatetime
     features: list[str]
     outputs: list[str]
     gate_passed: bool | None = Field(
@@ -127,6 +126,6 @@ class JobOut(BaseModel):
         description="The activation gate's result (succeeded and rejected jobs)."
     )
     error: str | None
-    created_at: datetime
-    started_at: datetime | None
-    finished_at: datetime | None
+    created_at: StoredDatetime
+    started_at: StoredDatetime | None
+    finished_at: StoredDatetime | None

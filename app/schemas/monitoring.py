@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-from datetime import datetime
 from typing import Literal
 
 from pydantic import BaseModel, Field
 
-from app.schemas.common import StrictModel, with_examples
+from app.schemas.common import StoredDatetime, StrictModel, with_examples
 
 AlertStatus = Literal["open", "acknowledged"]
 
@@ -61,7 +60,7 @@ class AdoptionOut(BaseModel):
     """A learnt state made the bridge's inspected state."""
 
     id: str
-    adopted_at: datetime
+    adopted_at: StoredDatetime
     model_version: str
     n_passages: int
     previous: StateValues
@@ -74,11 +73,11 @@ class StateOut(BaseModel):
 
     bridge_id: str
     model_id: str
-    epoch_started_at: datetime = Field(
+    epoch_started_at: StoredDatetime = Field(
         description="Start of the accumulation: last adoption, or first passage of the model."
     )
     n_passages: int = Field(description="Measured passages in the posterior.")
-    updated_at: datetime | None = Field(description="When the last of them was stored.")
+    updated_at: StoredDatetime | None = Field(description="When the last of them was stored.")
     elastic_modulus_pa: ParameterEstimate
     damping_ratio: ParameterEstimate
     drift_tests: list[DriftTestOut]
@@ -106,13 +105,13 @@ class AlertOut(BaseModel):
     statistic: float = Field(description="The CUSUM statistic that crossed, units of z.")
     threshold: float
     passage_id: str = Field(description="Passage at which it crossed.")
-    passed_at: datetime
-    raised_at: datetime
+    passed_at: StoredDatetime
+    raised_at: StoredDatetime
     n_crossings: int = Field(description="Crossings while open (the test restarts at each).")
     last_passage_id: str
-    last_crossed_at: datetime
+    last_crossed_at: StoredDatetime
     status: AlertStatus
-    acknowledged_at: datetime | None
+    acknowledged_at: StoredDatetime | None
     acknowledgement_note: str | None
 
 

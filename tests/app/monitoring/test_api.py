@@ -136,6 +136,8 @@ def test_alerts_and_state_survive_a_restart(shipped: Callable[[], TestClient]) -
         again = c.get(f"{BRIDGE}/state").json()
         assert again["drift_tests"] == state["drift_tests"]
         assert again["n_passages"] == 73
+        assert again["epoch_started_at"] == state["epoch_started_at"]
+        assert again["epoch_started_at"].endswith("Z") and alerts[0]["raised_at"].endswith("Z")
         assert again["elastic_modulus_pa"]["mean"] == pytest.approx(
             state["elastic_modulus_pa"]["mean"], rel=1e-9)
         post_all(c, passages[73:80])
