@@ -32,7 +32,7 @@ from scipy import special
 from app.errors import InvalidInput, OutOfDomain
 from app.limits import limit_basis_for
 from app.monitoring.residuals import standardised_residual
-from app.schemas.bridges import BridgeOut
+from app.schemas.bridges import BridgeOut, SensorNoise
 from app.schemas.passages import PassageIn, ResponseValue
 from app.surrogate import Prediction, Surrogate
 from app.vocab import Verdict
@@ -177,7 +177,7 @@ def evaluate(
     models: Sequence[Surrogate],
     warning_level: float,
     quantile: float,
-    anomaly_z: float = 4.0,
+    anomaly_z: float,
 ) -> list[Evaluation]:
     """Evaluate passages; rows sharing a model run in one ONNX call.
 
@@ -274,7 +274,7 @@ def _one(
                 utilisation=dist.characteristic_value / limit if limit else None,
                 expected_utilisation=dist.value / limit if limit else None,
                 **_measured_fields(measured.get(spec.name), dist.value, mu, sigma,
-                                   bridge.sensor_noise[spec.name].model_dump()),
+                                   bridge.sensor_noise[spec.name]),
             )
         )
     rated = [r for r in responses if r.utilisation is not None]
@@ -297,7 +297,7 @@ def _one(
 
 
 def _measured_fields(
-    measured: float | None, expected: float, mu: float, sigma: float, noise: dict[str, float]
+    measured: float | None, expected: float, mu: float, sigma: float, noise: SensorNoise
 ) -> dict[str, float | None]:
     """``measured``, ``residual`` and ``z`` of one response (all ``None`` if not measured)."""
     if measured is None:

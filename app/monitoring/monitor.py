@@ -28,6 +28,7 @@ from app.monitoring import posterior
 from app.monitoring.cusum import CusumParams, CusumState, step
 from app.monitoring.posterior import STATE_FEATURES, StateGrid
 from app.orm import AlertRow, DriftTestRow, PassageRow, StatePosteriorRow, utcnow
+from app.schemas.bridges import SensorNoise
 from app.surrogate import Surrogate
 
 log = logging.getLogger(__name__)
@@ -105,7 +106,7 @@ class MonitoredPassage:
 
     features: Mapping[str, float]
     measured: Mapping[str, float]
-    noise: Mapping[str, Mapping[str, float]]
+    noise: Mapping[str, SensorNoise]
 
 
 def state_grid(model: Surrogate) -> StateGrid | None:
@@ -280,7 +281,7 @@ class Monitor:
         self._epochs[bridge_id] = epoch
 
     def load(self, models: Mapping[str, Surrogate],
-             noise: Mapping[str, Mapping[str, Mapping[str, float]]]) -> None:
+             noise: Mapping[str, Mapping[str, SensorNoise]]) -> None:
         """Read drift tests, open alerts and epochs; replay passages after each checkpoint.
 
         ``models`` are the active models by bridge, ``noise`` each bridge's sensor noise.
@@ -301,7 +302,7 @@ class Monitor:
             self._resume(bridge_id, model, grid, stored.get(bridge_id), noise[bridge_id])
 
     def _resume(self, bridge_id: str, model: Surrogate, grid: StateGrid, row: Any,
-                noise: Mapping[str, Mapping[str, float]]) -> None:
+                noise: Mapping[str, SensorNoise]) -> None:
         shape = (len(posterior.SUMS), *grid.shape)
         if row is None or row.model_version != model.version:
             with self.lock, self.engine.begin() as conn:
@@ -335,7 +336,7 @@ class Monitor:
                      len(replay))
 
     def _stored_after(self, bridge_id: str, seq: int, model: Surrogate,
-                      noise: Mapping[str, Mapping[str, float]]
+                      noise: Mapping[str, SensorNoise]
                       ) -> list[tuple[MonitoredPassage, datetime]]:
         stmt = (select(PassageRow.answer, PassageRow.created_at)
                 .where(PassageRow.bridge_id == bridge_id, PassageRow.seq > seq)

@@ -37,6 +37,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from app.monitoring.residuals import log_noise_variance
+from app.schemas.bridges import SensorNoise
 
 #: Grid sizes: coarse (surrogate runs) and fine (posterior) in E and in damping.
 COARSE_E, COARSE_DAMPING = 31, 6
@@ -106,7 +107,7 @@ def accumulate(
     log_location: np.ndarray,
     log_scale_passage: np.ndarray,
     surrogate_log_std: float,
-    noise: Mapping[str, float],
+    noise: SensorNoise,
 ) -> None:
     """Add one measurement to ``sums`` ``(2, n_e, n_damping)`` in place (:data:`SUMS`).
 

@@ -14,17 +14,18 @@ standard normal while the bridge behaves like its model.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+
+from app.schemas.bridges import SensorNoise
 
 
-def log_noise_variance(measured: float, noise: Mapping[str, float]) -> float:
-    """:math:`\\sigma_n^2` of a measurement ``measured`` (> 0, output unit) with sensor noise
-    ``{"absolute": a, "relative": r}``."""
-    return (noise["absolute"] / measured) ** 2 + noise["relative"] ** 2
+def log_noise_variance(measured: float, noise: SensorNoise) -> float:
+    """:math:`\\sigma_n^2` of a measurement ``measured`` (> 0, output unit) with the sensor's
+    absolute ``a`` and relative ``r`` standard deviations."""
+    return (noise.absolute / measured) ** 2 + noise.relative**2
 
 
 def standardised_residual(
-    measured: float, log_location: float, log_scale: float, noise: Mapping[str, float]
+    measured: float, log_location: float, log_scale: float, noise: SensorNoise
 ) -> float:
     """z of ``measured`` against :math:`N(\\mu, \\sigma^2)` on the log scale plus sensor noise."""
     return (math.log(measured) - log_location) / math.sqrt(

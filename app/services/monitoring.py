@@ -5,7 +5,7 @@ from __future__ import annotations
 import uuid
 
 import numpy as np
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from app.errors import Conflict, InvalidInput, NotFound
@@ -26,7 +26,7 @@ from app.schemas.monitoring import (
 from app.services.bridges import to_out
 
 
-def _state_values(bridge: BridgeOut | BridgeRow) -> StateValues:
+def _state_values(bridge: BridgeRow) -> StateValues:
     return StateValues(
         elastic_modulus_pa=bridge.elastic_modulus_pa,
         elastic_modulus_std_pa=bridge.elastic_modulus_std_pa,
@@ -93,8 +93,8 @@ def state(session: Session, rt: Runtime, bridge_id: str) -> StateOut:
         estimates, epoch = _estimates(rt, bridge)
         tests = rt.monitor.drift(bridge_id)
     p = rt.monitor.params
-    open_alerts = len(session.scalars(select(AlertRow.id).where(
-        AlertRow.bridge_id == bridge_id, AlertRow.acknowledged_at.is_(None))).all())
+    open_alerts = session.scalar(select(func.count()).select_from(AlertRow).where(
+        AlertRow.bridge_id == bridge_id, AlertRow.acknowledged_at.is_(None))) or 0
     adoptions = session.scalars(select(StateAdoptionRow).where(
         StateAdoptionRow.bridge_id == bridge_id).order_by(StateAdoptionRow.adopted_at.desc()))
     return StateOut(

@@ -156,8 +156,8 @@ def _monitoring(rt: Runtime, passages: list[tuple[PassageOut, Evaluation, Surrog
         measured = {r.name: r.measured for r in ev.responses if r.measured is not None}
         batch.residuals.append(Residuals(out.bridge_id, out.id, out.passed_at,
                                          {r.name: r.z for r in ev.responses if r.z is not None}))
-        noise = rt.bridge(out.bridge_id).model_dump()["sensor_noise"]
-        by_bridge.setdefault(out.bridge_id, []).append(MonitoredPassage(ev.inputs, measured, noise))
+        by_bridge.setdefault(out.bridge_id, []).append(
+            MonitoredPassage(ev.inputs, measured, rt.bridge(out.bridge_id).sensor_noise))
         models[out.bridge_id] = model
     for bridge_id, items in by_bridge.items():
         if rt.monitor.grid(models[bridge_id]) is not None:

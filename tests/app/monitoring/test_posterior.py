@@ -8,6 +8,7 @@ from scipy import stats
 
 from app.monitoring import posterior
 from app.monitoring.posterior import StateGrid
+from app.schemas.bridges import SensorNoise
 from app.surrogate import Surrogate
 from tests.app.conftest import SHIPPED_MODELS
 
@@ -16,7 +17,7 @@ def test_accumulated_log_likelihood_equals_the_normal_log_densities() -> None:
     grid = StateGrid.over((27e9, 42e9), (0.01, 0.035))
     rng = np.random.default_rng(3)
     sums = np.zeros((len(posterior.SUMS), *grid.shape))
-    noise = {"absolute": 1e-5, "relative": 0.02}
+    noise = SensorNoise(absolute=1e-5, relative=0.02)
     expected = np.zeros(grid.shape)
     mus = []
     for _ in range(5):
