@@ -16,7 +16,7 @@ RUN groupadd --system --gid 10001 bridgesafe \
 COPY pyproject.toml README.md ./
 COPY app ./app
 COPY simcore ./simcore
-RUN pip install ".[postgres]"
+RUN pip install .
 
 # Shipped surrogates; a named volume mounted on /srv/bridgesafe/models starts from them.
 COPY models ./models

@@ -1,5 +1,6 @@
 """SQLAlchemy tables: bridges, models, passages, jobs, and the monitoring tables (drift tests,
-alerts, learnt state and its adoptions); the schema is owned by Alembic."""
+alerts, learnt state and its adoptions), API keys and the service revision; the schema is owned
+by Alembic."""
 
 from __future__ import annotations
 
@@ -212,3 +213,27 @@ class StateAdoptionRow(Base):
     note: Mapped[str | None] = mapped_column(Text, nullable=True)
 
     __table_args__ = (Index("ix_state_adoptions_bridge", "bridge_id", "adopted_at"),)
+
+
+class ApiKeyRow(Base):
+    """A client's API key: its sha256 (the key itself is shown once, never stored) and scopes."""
+
+    __tablename__ = "api_keys"
+
+    id: Mapped[str] = mapped_column(String(32), primary_key=True)
+    name: Mapped[str] = mapped_column(String(100))
+    key_sha256: Mapped[str] = mapped_column(String(64), unique=True)
+    #: First characters of the key, to recognise it in listings and logs.
+    prefix: Mapped[str] = mapped_column(String(16))
+    scopes: Mapped[list[str]] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    revoked_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
+
+
+class ServiceRevisionRow(Base):
+    """Single row (``id`` 1): raised with every change that processes cache (migration 0006)."""
+
+    __tablename__ = "service_revision"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    value: Mapped[int] = mapped_column(Integer)
