@@ -66,10 +66,17 @@ class InvalidModel(DomainError):
 
 
 class Unauthorized(DomainError):
-    """Missing or wrong admin API key."""
+    """Missing, wrong or revoked API key."""
 
     status_code = 401
     error = "unauthorized"
+
+
+class Forbidden(DomainError):
+    """A valid API key without the scope the route needs."""
+
+    status_code = 403
+    error = "forbidden"
 
 
 class AdminDisabled(DomainError):
