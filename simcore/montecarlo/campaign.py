@@ -169,14 +169,16 @@ def run_campaign(
         file=sys.stderr,
         smoothing=0.1,
     )
+    n_done = len(done)  # counted here: a disabled tqdm bar never advances its ``n``
     with DatasetWriter(path) as writer, bar:
         for row, wall_time in evaluate(resolved, missing, workers=workers, scheduler=scheduler):
             writer.write(row)
             if wall_time is not None:
                 wall_times.append(wall_time)
             bar.update(1)
+            n_done += 1
             if progress is not None:
-                progress(bar.n / spec.n_samples, f"sample {row['sample_id']} {row['status']}")
+                progress(n_done / spec.n_samples, f"sample {row['sample_id']} {row['status']}")
     return _finish(path, spec, meta, len(missing), wall_times, time.perf_counter() - started)
 
 
