@@ -22,8 +22,8 @@ def row(i: int, key: str | None = None) -> dict[str, object]:
             "created_at": now}
 
 
-def test_concurrent_writes_share_commits_and_conflicts_stay_local(tmp_path: Path) -> None:
-    url = f"sqlite:///{tmp_path / 'w.db'}"
+def test_concurrent_writes_share_commits_and_conflicts_stay_local(database_url: str) -> None:
+    url = database_url
     migrate(url)
     engine = make_engine(url)
     writer = PassageWriter(engine, max_rows=500, monitor=Monitor(engine, CusumParams()))
@@ -56,8 +56,8 @@ def test_sqlite_is_wal_and_synchronous_full(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("n", [1, 3])
-def test_stop_drains_the_queue(tmp_path: Path, n: int) -> None:
-    url = f"sqlite:///{tmp_path / 'd.db'}"
+def test_stop_drains_the_queue(database_url: str, n: int) -> None:
+    url = database_url
     migrate(url)
     engine = make_engine(url)
     writer = PassageWriter(engine, max_rows=10, monitor=Monitor(engine, CusumParams()))
