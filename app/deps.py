@@ -1,16 +1,22 @@
-"""FastAPI dependencies: ``RuntimeDep``, ``SessionDep``, ``AdminDep``."""
+"""FastAPI dependencies: ``RuntimeDep``, ``SessionDep`` and the API key scopes
+(``IngestScope``, ``ReadScope`` for ``dependencies=[...]``; ``AdminDep`` as a parameter)."""
 
 from __future__ import annotations
 
 import hmac
 from collections.abc import Iterator
-from typing import Annotated
+from typing import Annotated, Any, NoReturn
 
-from fastapi import Depends, Header, Request
+from fastapi import Depends, Request, Security
+from fastapi.concurrency import run_in_threadpool
+from fastapi.security import APIKeyHeader
 from sqlalchemy.orm import Session
 
-from app.errors import AdminDisabled, Unauthorized
+from app.errors import AdminDisabled, Forbidden, Unauthorized
 from app.runtime import Runtime
+from app.schemas.keys import Scope
+from app.services import keys as key_service
+from app.services.keys import ANONYMOUS, BOOTSTRAP_ADMIN, Principal
 
 
 def get_runtime(request: Request) -> Runtime:
@@ -30,27 +36,89 @@ def get_session(rt: RuntimeDep) -> Iterator[Session]:
 
 SessionDep = Annotated[Session, Depends(get_session)]
 
+#: The ``X-API-Key`` security scheme (the Authorize button of /docs).
+api_key_header = APIKeyHeader(
+    name="X-API-Key",
+    scheme_name="ApiKey",
+    auto_error=False,
+    description="A client key created by POST /v1/admin/keys, or ADMIN_API_KEY (every "
+    "scope). Scopes: ingest, read, admin (admin implies both). With REQUIRE_API_KEYS false "
+    "(the default) ingest and read routes are open and admin routes need an admin key.",
+)
 
-def require_admin(
-    rt: RuntimeDep,
-    x_api_key: Annotated[str | None, Header(description="Admin API key.")] = None,
-) -> None:
-    """Check ``X-API-Key`` against ``ADMIN_API_KEY`` in constant time.
 
-    Raises
-    ------
-    AdminDisabled
-        No key configured.
-    Unauthorized
-        Missing or wrong key.
-    """
+def _bootstrap_secret(rt: Runtime) -> bytes | None:
     configured = rt.settings.admin_api_key
-    secret = configured.get_secret_value() if configured is not None else ""
-    if not secret:
-        raise AdminDisabled("admin disabled: no ADMIN_API_KEY configured")
-    given = (x_api_key or "").encode("utf-8", "surrogateescape")
-    if not hmac.compare_digest(given, secret.encode("utf-8")):
+    return configured.get_secret_value().encode("utf-8") if configured is not None else None
+
+
+def _lookup(rt: Runtime, key: str) -> Principal | None:
+    with rt.sessions() as session:
+        return key_service.lookup(session, key)
+
+
+def _any_live_admin(rt: Runtime) -> bool:
+    with rt.sessions() as session:
+        return key_service.any_live_admin(session)
+
+
+class ScopeGuard:
+    """Dependency admitting a request whose ``X-API-Key`` grants ``scope``.
+
+    A given key is always checked: unknown or revoked is 401, one without the scope 403.
+    Without a key, ``ingest`` and ``read`` routes are open unless ``REQUIRE_API_KEYS``;
+    ``admin`` routes answer 401, or 503 while no admin credential exists at all (neither
+    ``ADMIN_API_KEY`` nor an unrevoked stored admin key).
+    """
+
+    def __init__(self, scope: Scope) -> None:
+        self.scope = scope
+
+    async def __call__(
+        self, request: Request, rt: RuntimeDep, key: Annotated[str | None, Security(api_key_header)]
+    ) -> Principal:
+        principal = await self._identify(rt, key)
+        if principal is None:
+            await self._refuse(rt)
+        elif self.scope not in principal.scopes:
+            if principal is not ANONYMOUS:
+                raise Forbidden(f"X-API-Key {principal.name!r} lacks the {self.scope!r} scope")
+            if self.scope == "admin" or rt.settings.require_api_keys:
+                await self._refuse(rt)
+        request.state.principal = principal
+        return principal
+
+    @staticmethod
+    async def _identify(rt: Runtime, key: str | None) -> Principal | None:
+        """ANONYMOUS without a key, None for an unknown key (looked up off the event loop)."""
+        if not key:
+            return ANONYMOUS
+        secret = _bootstrap_secret(rt)
+        if secret is not None and hmac.compare_digest(
+            key.encode("utf-8", "surrogateescape"), secret
+        ):
+            return BOOTSTRAP_ADMIN
+        stored = await run_in_threadpool(_lookup, rt, key)
+        if stored is not None and stored.revoked:
+            raise Unauthorized("X-API-Key revoked")
+        return stored
+
+    async def _refuse(self, rt: Runtime) -> NoReturn:
+        """401, or 503 on an admin route while no admin credential exists at all."""
+        if self.scope == "admin" and _bootstrap_secret(rt) is None:
+            if not await run_in_threadpool(_any_live_admin, rt):
+                raise AdminDisabled("admin disabled: no ADMIN_API_KEY configured")
         raise Unauthorized("missing or wrong X-API-Key")
 
 
-AdminDep = Annotated[None, Depends(require_admin)]
+def require_scope(scope: Scope) -> Any:
+    """``Security`` dependency on ``scope``; OpenAPI lists ``{"ApiKey": [scope]}``."""
+    return Security(ScopeGuard(scope), scopes=[scope])
+
+
+#: Route dependencies, e.g. ``@router.get(..., dependencies=[ReadScope])``.
+IngestScope = require_scope("ingest")
+ReadScope = require_scope("read")
+AdminScope = require_scope("admin")
+#: Admin parameter: ``_: AdminDep``; the value is the :class:`Principal`.
+AdminDep = Annotated[Principal, AdminScope]

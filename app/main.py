@@ -22,6 +22,7 @@ from app.routers import (
     bridges,
     exceedance,
     health,
+    keys,
     models,
     monitoring,
     passages,
@@ -104,7 +105,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     install_error_handlers(app)
-    for module in (health, bridges, models, passages, monitoring, exceedance, reliability, admin):
+    for module in (health, bridges, models, passages, monitoring, exceedance, reliability, admin,
+                   keys):
         app.include_router(module.router)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
     return app

@@ -31,7 +31,15 @@ class Settings(BaseSettings):
         default=Path("models"), description="Root of models/<bridge>/<version>/."
     )
     admin_api_key: SecretStr | None = Field(
-        default=None, description="Key expected in X-API-Key on admin routes; unset = disabled."
+        default=None,
+        description="Bootstrap admin key (every scope) for X-API-Key, not stored; unset, empty "
+        "or blank = none (admin routes then need a stored admin key, or answer 503).",
+    )
+    require_api_keys: bool = Field(
+        default=False,
+        description="true: every route but /health/*, /docs, /redoc and /openapi.json needs a "
+        "key with its scope; false: ingest and read routes are open (loopback or a trusted "
+        "network only).",
     )
     max_batch_size: int = Field(default=1000, ge=1, le=100_000)
     max_exceedance_samples: int = Field(default=2_000_000, ge=1000, le=50_000_000)
@@ -66,6 +74,14 @@ class Settings(BaseSettings):
         "simcore.pipeline.retrain).",
     )
     register_default_bridge: bool = True
+
+    @field_validator("admin_api_key")
+    @classmethod
+    def _blank_key_is_unset(cls, value: SecretStr | None) -> SecretStr | None:
+        """A key of only whitespace would never match a sent header: treat it as unset."""
+        if value is not None and not value.get_secret_value().strip():
+            return None
+        return value
 
     @field_validator("characteristic_quantile")
     @classmethod

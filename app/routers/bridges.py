@@ -6,7 +6,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Path
 
-from app.deps import AdminDep, RuntimeDep, SessionDep
+from app.deps import AdminDep, ReadScope, RuntimeDep, SessionDep
 from app.schemas.bridges import BRIDGE_ID_PATTERN, BridgeCreate, BridgeOut, BridgeUpdate
 from app.schemas.common import ERROR_RESPONSES
 from app.services import bridges as service
@@ -15,13 +15,13 @@ router = APIRouter(prefix="/v1/bridges", tags=["bridges"], responses=ERROR_RESPO
 BridgeId = Annotated[str, Path(pattern=BRIDGE_ID_PATTERN, examples=["paper-23m"])]
 
 
-@router.get("")
+@router.get("", dependencies=[ReadScope])
 def list_bridges(rt: RuntimeDep) -> list[BridgeOut]:
     """Every bridge with its limits and active model version."""
     return sorted(rt.bridges.values(), key=lambda b: b.id)
 
 
-@router.get("/{bridge_id}")
+@router.get("/{bridge_id}", dependencies=[ReadScope])
 def get_bridge(bridge_id: BridgeId, rt: RuntimeDep) -> BridgeOut:
     """One bridge."""
     return rt.bridge(bridge_id)

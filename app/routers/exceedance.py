@@ -4,12 +4,13 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from app.deps import RuntimeDep
+from app.deps import ReadScope, RuntimeDep
 from app.schemas.common import ERROR_RESPONSES
 from app.schemas.exceedance import ExceedanceIn, ExceedanceOut
 from app.services.exceedance import compute
 
-router = APIRouter(prefix="/v1/exceedance", tags=["exceedance"], responses=ERROR_RESPONSES)
+router = APIRouter(prefix="/v1/exceedance", tags=["exceedance"], responses=ERROR_RESPONSES,
+                   dependencies=[ReadScope])
 
 
 @router.post("")

@@ -6,7 +6,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Path
 
-from app.deps import AdminDep, RuntimeDep, SessionDep
+from app.deps import AdminDep, ReadScope, RuntimeDep, SessionDep
 from app.routers.bridges import BridgeId
 from app.schemas.common import ERROR_RESPONSES
 from app.schemas.models import ModelOut
@@ -18,13 +18,13 @@ router = APIRouter(
 Version = Annotated[str, Path(pattern=r"^[A-Za-z0-9._-]{1,64}$", examples=["1"])]
 
 
-@router.get("")
+@router.get("", dependencies=[ReadScope])
 def list_models(bridge_id: BridgeId, session: SessionDep, rt: RuntimeDep) -> list[ModelOut]:
     """Registered versions of a bridge's surrogate."""
     return service.list_models(session, rt, bridge_id)
 
 
-@router.get("/{version}")
+@router.get("/{version}", dependencies=[ReadScope])
 def get_model(
     bridge_id: BridgeId, version: Version, session: SessionDep, rt: RuntimeDep
 ) -> ModelOut:

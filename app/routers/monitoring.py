@@ -7,7 +7,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Path
 
-from app.deps import AdminDep, RuntimeDep, SessionDep
+from app.deps import AdminDep, ReadScope, RuntimeDep, SessionDep
 from app.routers.bridges import BridgeId
 from app.schemas.common import ERROR_RESPONSES
 from app.schemas.monitoring import (
@@ -24,7 +24,7 @@ router = APIRouter(prefix="/v1/bridges", tags=["monitoring"], responses=ERROR_RE
 AlertId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$")]
 
 
-@router.get("/{bridge_id}/state")
+@router.get("/{bridge_id}/state", dependencies=[ReadScope])
 def get_state(bridge_id: BridgeId, session: SessionDep, rt: RuntimeDep) -> StateOut:
     """E and damping learnt from the measured passages (mean, std, 95 % interval), the drift
     tests, the number of open alerts and every adoption."""
@@ -39,7 +39,7 @@ def adopt_state(bridge_id: BridgeId, session: SessionDep, rt: RuntimeDep, _: Adm
     return service.adopt(session, rt, bridge_id, data.note if data else None)
 
 
-@router.get("/{bridge_id}/alerts")
+@router.get("/{bridge_id}/alerts", dependencies=[ReadScope])
 def list_alerts(bridge_id: BridgeId, session: SessionDep, rt: RuntimeDep,
                 status: AlertStatus | None = None) -> list[AlertOut]:
     """Drift alerts of the bridge, newest first (``status`` filters open or acknowledged)."""

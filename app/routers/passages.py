@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Header, Query
 from fastapi.responses import JSONResponse, StreamingResponse
 
-from app.deps import RuntimeDep, SessionDep
+from app.deps import IngestScope, ReadScope, RuntimeDep, SessionDep
 from app.schemas.common import ERROR_RESPONSES, UtcSafeDatetime
 from app.schemas.passages import (
     ListFormat,
@@ -29,6 +29,7 @@ _UNTIL = "passed_at < until" + _WINDOW
 @router.post(
     "",
     status_code=201,
+    dependencies=[IngestScope],
     response_model=PassageOut,
     responses={200: {"model": PassageOut, "description": "Idempotent replay: stored answer"}},
 )
@@ -38,7 +39,8 @@ async def post_passage(data: PassageIn, rt: RuntimeDep) -> JSONResponse:
     return JSONResponse(answers[0], status_code=200 if replayed else 201)
 
 
-@router.post("/batch", status_code=201, response_model=PassageBatchOut)
+@router.post("/batch", status_code=201, response_model=PassageBatchOut,
+             dependencies=[IngestScope])
 async def post_batch(data: PassageBatchIn, rt: RuntimeDep) -> JSONResponse:
     """Evaluate up to 1000 passages, stored in one transaction (all or none)."""
     answers, replayed = await service.record(rt, data.passages)
@@ -49,6 +51,7 @@ async def post_batch(data: PassageBatchIn, rt: RuntimeDep) -> JSONResponse:
 @router.get(
     "",
     response_model=PassagePage,
+    dependencies=[ReadScope],
     responses={200: {"content": {"text/csv": {}}, "description": "JSON page or CSV export"}},
 )
 def list_passages(

@@ -6,7 +6,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Path, Query
 
-from app.deps import RuntimeDep
+from app.deps import ReadScope, RuntimeDep
 from app.schemas.bridges import BRIDGE_ID_PATTERN
 from app.schemas.common import ERROR_RESPONSES
 from app.schemas.reliability import (
@@ -22,7 +22,7 @@ from app.services.reliability import (
     compute_speed_limits,
 )
 
-router = APIRouter(tags=["reliability"], responses=ERROR_RESPONSES)
+router = APIRouter(tags=["reliability"], responses=ERROR_RESPONSES, dependencies=[ReadScope])
 
 
 @router.post("/v1/reliability")
