@@ -21,8 +21,12 @@ lint: install
 	$(BIN)/ruff check simcore app tests benchmarks
 	$(BIN)/mypy simcore app
 
+# make serve PORT=8000 HOST=127.0.0.1 WORKERS=1 (several workers: use PostgreSQL, docs/service.md)
+HOST ?= 127.0.0.1
+PORT ?= 8000
+WORKERS ?= 1
 serve: install
-	$(BIN)/python -m app.cli serve --host 127.0.0.1 --port 8000
+	$(BIN)/python -m app.cli serve --host $(HOST) --port $(PORT) --workers $(WORKERS)
 
 bench-service: install
 	$(BIN)/python benchmarks/bench_service.py --write

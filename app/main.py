@@ -17,6 +17,7 @@ from app.limits_middleware import BodySizeLimit
 from app.memory import limit_arenas
 from app.monitoring.cusum import CusumParams
 from app.monitoring.monitor import Monitor
+from app.observability import RequestContext
 from app.routers import (
     admin,
     bridges,
@@ -109,6 +110,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                    keys):
         app.include_router(module.router)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(RequestContext)  # outermost: ids and logs every answer, 413s too
     return app
 
 

@@ -74,6 +74,20 @@ class Settings(BaseSettings):
         "simcore.pipeline.retrain).",
     )
     register_default_bridge: bool = True
+    limit_concurrency: int = Field(
+        default=1000, ge=1, le=100_000,
+        description="Most connections plus in-flight requests one uvicorn worker holds; "
+        "beyond it new requests get 503.",
+    )
+    request_header_timeout_s: float = Field(
+        default=10.0, gt=0.0, le=600.0,
+        description="Seconds a connection may take to send a request's headers, counted from "
+        "the connection (first request) or the request's first byte; then it is closed.",
+    )
+    keep_alive_timeout_s: float = Field(
+        default=5.0, gt=0.0, le=600.0,
+        description="Seconds an idle keep-alive connection stays open after a response.",
+    )
 
     @field_validator("admin_api_key")
     @classmethod

@@ -23,5 +23,6 @@ def test_register_prints_bridges_and_active_models(
     finally:
         get_settings.cache_clear()
     out = json.loads(capsys.readouterr().out)
-    assert out == {"bridges": ["paper-23m"], "active_models": {"paper-23m": "1"}}
+    assert out["bridges"] == ["paper-23m"] and out["active_models"] == {"paper-23m": "1"}
+    assert out["cards_found"] == 1 and out["models_registered"] == 1
     assert (tmp_path / "new" / "cli.db").is_file(), "database directory created"
