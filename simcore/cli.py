@@ -1,7 +1,9 @@
-"""Command line: ``python -m simcore modes|passage CONFIG.json`` (JSON on stdout).
+"""Command line: ``python -m simcore defaults|modes|passage CONFIG`` (JSON on stdout).
 
-A config that cannot be read or validated, or names a train model without a solver, exits
-with status 2 and one line on stderr; a solver that does not converge exits with status 1.
+``CONFIG`` is a JSON file, inline JSON (``'{"speed_kmh": 350}'``) or ``-`` for stdin; every key
+and its range is in docs/config.md. A config that cannot be read or validated, or names a train
+model without a solver, exits with status 2 and one line on stderr; a solver that does not
+converge exits with status 1.
 The Monte-Carlo / surrogate commands come from :mod:`simcore.cli_pipeline` when installed.
 """
 
@@ -14,11 +16,20 @@ import json
 import sys
 from collections.abc import Sequence
 
-from simcore.config import ConfigError, load_config
+from simcore.config import ConfigError, load_config, read_config_json, validate_config
 from simcore.errors import ConvergenceError, UnsupportedModelError
 
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
+#: Help text of every ``CONFIG`` argument.
+CONFIG_HELP = ("passage config, possibly partial: a JSON file, inline JSON starting with '{', "
+               "or - for stdin (keys: docs/config.md)")
+
+
+def _defaults(args: argparse.Namespace) -> int:
+    data = read_config_json(args.config) if args.config else {}
+    print(json.dumps(validate_config(data).model_dump(mode="json"), indent=2))
+    return 0
 
 
 def _modes(args: argparse.Namespace) -> int:
@@ -48,7 +59,7 @@ def _passage(args: argparse.Namespace) -> int:
     return 0
 
 
-OWN_COMMANDS = ("modes", "passage")
+OWN_COMMANDS = ("defaults", "modes", "passage")
 
 
 def build_parser(*, include_pipeline: bool = True) -> argparse.ArgumentParser:
@@ -60,11 +71,15 @@ def build_parser(*, include_pipeline: bool = True) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m simcore",
                                      description="Train-bridge dynamics of bridgesafe.")
     sub = parser.add_subparsers(dest="command", required=True)
+    p_defaults = sub.add_parser(
+        "defaults", help="the full passage config: every key at its default, or CONFIG's value")
+    p_defaults.add_argument("config", nargs="?", help=CONFIG_HELP)
+    p_defaults.set_defaults(func=_defaults)
     p_modes = sub.add_parser("modes", help="natural frequencies of the bridge, by kind")
-    p_modes.add_argument("config", help="passage config JSON (may be partial)")
+    p_modes.add_argument("config", help=CONFIG_HELP)
     p_modes.set_defaults(func=_modes)
     p_pass = sub.add_parser("passage", help="simulate one passage, print the indices")
-    p_pass.add_argument("config", help="passage config JSON (may be partial)")
+    p_pass.add_argument("config", help=CONFIG_HELP)
     p_pass.add_argument("--save-histories", metavar="FILE.npz", help="write time histories")
     p_pass.add_argument("--plot", metavar="FILE.png", help="plot mid-span displacement")
     p_pass.set_defaults(func=_passage)

@@ -35,32 +35,23 @@ def _read_json(path: str) -> Any:
         raise ValueError(f"{path} is not valid JSON: {exc.msg} at line {exc.lineno}") from exc
 
 
-def _load_json(path: str | None) -> dict[str, Any]:
-    if path is None:
-        return {}
-    data = _read_json(path)
-    if not isinstance(data, dict):
-        raise ValueError(f"{path} must hold a JSON object")
-    return data
+def _checked_config(source: str | None) -> dict[str, Any]:
+    """The partial passage config at ``source`` (``{}`` without one), validated by simcore.
 
-
-def _checked_config(path: str | None) -> dict[str, Any]:
-    """The partial passage config at ``path`` (``{}`` without one), validated by simcore.
+    ``source`` is a file, inline JSON or ``-`` (stdin), as :func:`simcore.config.load_config`.
 
     Raises
     ------
     ValueError
         Not a JSON object, or a key outside its allowed range (the message names it).
     """
-    from simcore.config import ConfigError, load_config
+    from simcore.config import read_config_json, validate_config
 
-    base = _load_json(path)
-    if path:
-        try:
-            load_config(path)
-        except ConfigError as exc:
-            raise ValueError(str(exc)) from exc
-    return base
+    if source is None:
+        return {}
+    data = read_config_json(source)
+    validate_config(data)
+    return data
 
 
 def _envelope(items: Sequence[str]) -> dict[str, tuple[float, float]]:
@@ -242,7 +233,8 @@ def add_pipeline_commands(subparsers: argparse._SubParsersAction) -> None:
     gen.add_argument("--n-samples", type=int, required=True)
     gen.add_argument("--seed", type=int, default=0)
     gen.add_argument("--out", required=True, help="dataset CSV (sidecar: same name, .json)")
-    gen.add_argument("--config", help="partial passage config JSON shared by all samples")
+    gen.add_argument("--config", help="partial passage config shared by all samples: a JSON "
+                     "file, inline JSON starting with '{', or - for stdin")
     gen.add_argument("--design", choices=("lhs", "sobol"), default="lhs")
     gen.add_argument(
         "--envelope",
@@ -263,7 +255,8 @@ def add_pipeline_commands(subparsers: argparse._SubParsersAction) -> None:
 
     stream = subparsers.add_parser(
         "stream", help="monitoring stream: passage requests with measured responses")
-    stream.add_argument("config", nargs="?", help="partial passage config JSON (the bridge)")
+    stream.add_argument("config", nargs="?", help="partial passage config (the bridge): a JSON "
+                        "file, inline JSON starting with '{', or - for stdin")
     stream.add_argument("--n", type=int, required=True, help="passages")
     stream.add_argument("--seed", type=int, default=0)
     stream.add_argument("--e-factor", type=float, default=1.0,

@@ -1,14 +1,16 @@
-"""Passage configuration: the public JSON contract of DESIGN.md section 3.
+"""Passage configuration: the public JSON contract, every key listed in docs/config.md.
 
 Every model is a frozen pydantic model in SI units with the unit in the key name. Every omitted
 key defaults to the paper's case (Tables 1 and 2, 8 cars at 300 km/h, German low interference).
 Unknown keys and out-of-range values are rejected; :func:`format_validation_error` turns the
-pydantic error into one line that names the key and the allowed range.
+pydantic error into one line that names the key and the allowed range. A config source is a
+file, inline JSON (a string starting with ``{``) or ``-`` for standard input.
 """
 
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -217,52 +219,105 @@ def allowed_range(loc: tuple[int | str, ...]) -> str | None:
     return " and ".join(bounds) or None
 
 
+def _key_of(loc: tuple[int | str, ...]) -> tuple[int | str, ...]:
+    """``loc`` without the union-member tags pydantic appends (``carbody_mass_kg.float``)."""
+    model: Any = PassageConfig
+    key: list[int | str] = []
+    for part in loc:
+        fields = getattr(model, "model_fields", None)
+        if isinstance(part, int) or (fields is not None and part not in fields):
+            key.append(part)  # a list index, or an unknown key of a config section
+        elif fields is not None:
+            key.append(part)
+            model = fields[part].annotation
+        else:
+            break  # the member type of a union field
+    return tuple(key)
+
+
 def format_validation_error(error: ValidationError) -> str:
     """One line naming each bad key, its value and what is allowed.
 
     E.g. ``bridge.damping_ratio = 0.3: must be >= 0 and < 0.2``.
     """
-    parts = []
+    problems: dict[str, list[str]] = {}
     for item in error.errors():
-        loc = tuple(item["loc"])
-        key = ".".join(str(p) for p in loc) or "config"
+        loc = _key_of(tuple(item["loc"]))
         value = item.get("input")
         shown = "" if isinstance(value, dict) else f" = {value!r}"
         bounds = allowed_range(loc)
+        reason = item["msg"].removeprefix("Value error, ")
         if bounds and item["type"] in ("greater_than", "greater_than_equal", "less_than",
                                        "less_than_equal"):
             msg = f"must be {bounds}"
         elif bounds:
-            msg = f"{item['msg']} (allowed: {bounds})"
+            msg = f"{reason} (allowed: {bounds})"
         else:
-            msg = item["msg"]
-        parts.append(f"{key}{shown}: {msg}")
-    return "invalid config: " + "; ".join(parts)
+            msg = reason
+        head = (".".join(str(p) for p in loc) or "config") + shown
+        problems.setdefault(head, []).append(msg)
+    return "invalid config: " + "; ".join(
+        f"{head}: {' or '.join(msgs)}" for head, msgs in problems.items())
 
 
-def load_config(path: str | Path) -> PassageConfig:
-    """Read a (possibly partial) passage config from a JSON file.
+#: ``CONFIG`` argument that reads the config from standard input.
+STDIN = "-"
+
+
+def read_config_json(source: str | Path) -> dict[str, Any]:
+    """The JSON object of a config ``source``: a file path, inline JSON or ``-`` (stdin).
+
+    A string starting with ``{`` is the config itself, e.g. ``'{"speed_kmh": 350}'``.
 
     Raises
     ------
     ConfigError
-        If the file cannot be read, is not JSON, or does not validate.
+        If the source cannot be read, is not JSON, or is not a JSON object.
     """
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"cannot read config {path}: {exc.strerror}") from exc
+    text_source = str(source)
+    if text_source == STDIN:
+        name, text = "on stdin", sys.stdin.read()
+    elif text_source.lstrip().startswith("{"):
+        name, text = "(inline JSON)", text_source
+    else:
+        name = text_source
+        try:
+            text = Path(source).read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError(f"cannot read config {source}: {exc.strerror}") from exc
     try:
         data: Any = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise ConfigError(
-            f"config {path} is not valid JSON: {exc.msg} at line {exc.lineno}") from exc
+        raise ConfigError(f"config {name} is not valid JSON: {exc.msg} at line {exc.lineno} "
+                          f"column {exc.colno}") from exc
     if not isinstance(data, dict):
-        raise ConfigError(f"config {path} must be a JSON object")
+        raise ConfigError(f"config {name} must be a JSON object")
+    return data
+
+
+def validate_config(data: dict[str, Any]) -> PassageConfig:
+    """The full passage config of a (possibly partial) JSON object; omitted keys default.
+
+    Raises
+    ------
+    ConfigError
+        If a key is unknown or a value outside its allowed range (the message names both).
+    """
     try:
         return PassageConfig.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc)) from exc
+
+
+def load_config(source: str | Path) -> PassageConfig:
+    """Read and validate a passage config from a file, inline JSON or ``-`` (stdin).
+
+    Raises
+    ------
+    ConfigError
+        If the source cannot be read, is not a JSON object, or does not validate.
+    """
+    return validate_config(read_config_json(source))
 
 
 class ConfigError(ValueError):

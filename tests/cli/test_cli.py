@@ -1,4 +1,4 @@
-"""The real CLI in a subprocess: JSON on stdout, bad configs exit 2 naming the key."""
+"""The CLI: JSON on stdout (through ``python -m simcore``), bad configs exit 2 naming the key."""
 
 import json
 import subprocess
@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from simcore.cli import main
 from simcore.config import PassageConfig
 from simcore.passage import run_passage
 from tests.physics.test_sprung_mass import VBI_2D
@@ -16,6 +17,13 @@ from tests.physics.test_sprung_mass import VBI_2D
 def run_cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "simcore", *args], capture_output=True,
                           text=True, timeout=120, check=False)
+
+
+def run_main(capsys, *args: str) -> subprocess.CompletedProcess:
+    """``main(args)`` in this process (a subprocess adds nothing for input errors)."""
+    status = main(list(args))
+    out, err = capsys.readouterr()
+    return subprocess.CompletedProcess(args, status, out, err)
 
 
 def write(tmp_path: Path, data: object, name: str = "c.json") -> str:
@@ -71,24 +79,24 @@ def test_iterative_plot_draws_every_run(tmp_path):
     ({"train": {"model": "tgv"}}, "train.model"),
     ({"solver": {"dt_s": "fast"}}, "solver.dt_s"),
 ])
-def test_bad_config_exits_2_naming_the_key(tmp_path, config, key):
-    proc = run_cli("passage", write(tmp_path, config))
+def test_bad_config_exits_2_naming_the_key(capsys, tmp_path, config, key):
+    proc = run_main(capsys, "passage", write(tmp_path, config))
     assert proc.returncode == 2, f"exit code for {config}: {proc.returncode}"
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and key in lines[0], f"one line naming {key}: {proc.stderr!r}"
 
 
-def test_range_is_stated(tmp_path):
-    proc = run_cli("modes", write(tmp_path, {"bridge": {"damping_ratio": 0.3}}))
+def test_range_is_stated(capsys, tmp_path):
+    proc = run_main(capsys, "modes", write(tmp_path, {"bridge": {"damping_ratio": 0.3}}))
     assert "must be >= 0 and < 0.2" in proc.stderr, proc.stderr
 
 
 @pytest.mark.parametrize("content", ["{not json", "[1, 2]"])
-def test_unparsable_config_exits_2(tmp_path, content):
-    proc = run_cli("passage", write(tmp_path, content))
+def test_unparsable_config_exits_2(capsys, tmp_path, content):
+    proc = run_main(capsys, "passage", write(tmp_path, content))
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 
 
-def test_missing_file_exits_2(tmp_path):
-    proc = run_cli("passage", str(tmp_path / "absent.json"))
+def test_missing_file_exits_2(capsys, tmp_path):
+    proc = run_main(capsys, "passage", str(tmp_path / "absent.json"))
     assert proc.returncode == 2 and "cannot read" in proc.stderr, proc.stderr
