@@ -15,6 +15,8 @@ from app.errors import install_error_handlers
 from app.jobs import JobRunner
 from app.limits_middleware import BodySizeLimit
 from app.memory import limit_arenas
+from app.metrics import AppMetrics, RequestMetrics
+from app.metrics import router as metrics_router
 from app.monitoring.cusum import CusumParams
 from app.monitoring.monitor import Monitor
 from app.observability import RequestContext
@@ -76,6 +78,8 @@ def bootstrap(settings: Settings) -> Runtime:
 async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     """Open the database and load models at start; drain the writer at stop."""
     rt = bootstrap(app.state.settings)
+    rt.writer.metrics = app.state.metrics.writer
+    app.state.metrics.database.engine = rt.engine
     rt.jobs.bind(asyncio.get_running_loop())
     rt.writer.start()
     app.state.runtime = rt
@@ -89,6 +93,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
             with rt.sessions() as session:
                 retrain_service.fail_active(session, "service stopped during the job", cut)
         rt.engine.dispose()
+        app.state.metrics.process_stopped()
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -105,11 +110,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         lifespan=lifespan,
     )
     app.state.settings = settings
+    app.state.metrics = AppMetrics()
     install_error_handlers(app)
     for module in (health, bridges, models, passages, monitoring, exceedance, reliability, admin,
                    keys):
         app.include_router(module.router)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+    app.include_router(metrics_router)
+    app.add_middleware(RequestMetrics, metrics=app.state.metrics)
     app.add_middleware(RequestContext)  # outermost: ids and logs every answer, 413s too
     return app
 

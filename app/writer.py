@@ -17,14 +17,16 @@ import asyncio
 import logging
 import queue
 import threading
+import time
 from contextlib import nullcontext
 from dataclasses import dataclass
 from typing import Any
 
 from sqlalchemy import Engine, insert
-from sqlalchemy.exc import IntegrityError
+from sqlalchemy.exc import DBAPIError, IntegrityError
 
 from app.errors import Conflict, ServiceUnavailable
+from app.metrics import WriterMetrics
 from app.monitoring.monitor import Batch, Monitor
 from app.orm import PassageRow
 
@@ -41,6 +43,13 @@ class _Item:
     monitoring: Batch | None
     loop: asyncio.AbstractEventLoop
     future: asyncio.Future[None]
+
+
+def _failure_reason(exc: BaseException) -> str:
+    """Exception type and the driver's short message (no SQL, no parameters)."""
+    if isinstance(exc, DBAPIError) and exc.orig is not None:
+        return f"{type(exc.orig).__name__}: {exc.orig}"
+    return type(exc).__name__
 
 
 def _settle(future: asyncio.Future[None], exc: BaseException | None) -> None:
@@ -63,6 +72,13 @@ class PassageWriter:
         Most rows in one transaction.
     monitor
         Drift tests and learnt states the measured passages feed.
+
+    Attributes
+    ----------
+    metrics
+        Queue depth, commit latency and passages counted (None = not recorded).
+    last_failure
+        Why the last commit failed, or None when it succeeded (readiness reads it).
     """
 
     def __init__(self, engine: Engine, max_rows: int, monitor: Monitor) -> None:
@@ -72,6 +88,8 @@ class PassageWriter:
         self._queue: queue.SimpleQueue[_Item | None] = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._run, name="passage-writer", daemon=True)
         self.commits = 0
+        self.metrics: WriterMetrics | None = None
+        self.last_failure: str | None = None
 
     def start(self) -> None:
         """Start the writer thread."""
@@ -94,6 +112,8 @@ class PassageWriter:
         """
         loop = asyncio.get_running_loop()
         future: asyncio.Future[None] = loop.create_future()
+        if self.metrics is not None:
+            self.metrics.queued()
         self._queue.put(_Item(rows, monitoring, loop, future))
         await future
 
@@ -113,12 +133,15 @@ class PassageWriter:
                     break
                 batch.append(nxt)
                 n_rows += len(nxt.rows)
+            if self.metrics is not None:
+                self.metrics.dequeued(len(batch))
             self._commit(batch)
             if stopping:
                 return
 
     def _commit(self, batch: list[_Item]) -> None:
         monitoring = [item.monitoring for item in batch if item.monitoring is not None]
+        started = time.perf_counter()
         try:
             with self._monitor.lock if monitoring else nullcontext():
                 with self._engine.begin() as conn:
@@ -128,6 +151,7 @@ class PassageWriter:
                     self._monitor.apply(staged)
             self.commits += 1
         except IntegrityError:
+            self._observe_failure(started, "conflict", None)
             if len(batch) > 1:  # bisect: one conflicting request costs O(log n) commits
                 self._commit(batch[: len(batch) // 2])
                 self._commit(batch[len(batch) // 2 :])
@@ -136,11 +160,23 @@ class PassageWriter:
             return
         except Exception as exc:
             log.exception("passage commit failed")
+            self._observe_failure(started, "error", _failure_reason(exc))
             self._resolve(
                 batch, ServiceUnavailable(f"database write failed ({type(exc).__name__})")
             )
             return
+        self.last_failure = None
+        if self.metrics is not None:
+            self.metrics.committed(
+                time.perf_counter() - started, [row for item in batch for row in item.rows]
+            )
         self._resolve(batch, None)
+
+    def _observe_failure(self, started: float, outcome: str, failure: str | None) -> None:
+        if failure is not None:
+            self.last_failure = failure
+        if self.metrics is not None:
+            self.metrics.failed(time.perf_counter() - started, outcome)
 
     @staticmethod
     def _resolve(batch: list[_Item], exc: BaseException | None) -> None:

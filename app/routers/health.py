@@ -31,9 +31,16 @@ def _db_ok(rt: Runtime) -> bool:
 
 @router.get("/ready", responses={503: ERROR_RESPONSES[503]})
 async def ready(rt: RuntimeDep) -> dict[str, object]:
-    """Ready when the database answers and at least one model is loaded (503 otherwise)."""
+    """Ready when the database answers, the passage writer's last commit succeeded and at
+    least one model is loaded (503 otherwise; a failed commit, e.g. on a full disk, keeps it
+    503 until a commit succeeds again)."""
     if not await run_in_threadpool(_db_ok, rt):
         raise ServiceUnavailable("database not reachable")
+    if rt.writer.last_failure is not None:
+        raise ServiceUnavailable(
+            f"the last passage commit failed ({rt.writer.last_failure}); ready again after "
+            "the next successful commit"
+        )
     if len(rt.models) == 0:
         raise ServiceUnavailable("no model loaded")
     return {"status": "ready", "models_loaded": len(rt.models)}

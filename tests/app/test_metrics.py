@@ -1,0 +1,83 @@
+"""GET /metrics: the Prometheus text format after real requests, parsed back."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from fastapi.testclient import TestClient
+from prometheus_client.parser import text_string_to_metric_families
+
+from app.main import create_app
+from app.orm import JobRow
+from app.settings import Settings
+
+BODY = {"bridge_id": "paper-23m", "speed_kmh": 300.0}
+
+
+def _samples(client: TestClient) -> dict[str, list[tuple[dict[str, str], float]]]:
+    resp = client.get("/metrics")
+    assert resp.status_code == 200, resp.text
+    assert resp.headers["content-type"].startswith("text/plain")
+    out: dict[str, list[tuple[dict[str, str], float]]] = {}
+    for family in text_string_to_metric_families(resp.text):
+        for sample in family.samples:
+            out.setdefault(sample.name, []).append((sample.labels, sample.value))
+    return out
+
+
+def _value(samples: list[tuple[dict[str, str], float]], **labels: str) -> float:
+    return sum(v for lab, v in samples if all(lab.get(k) == x for k, x in labels.items()))
+
+
+def test_metrics_after_real_requests(client: TestClient) -> None:
+    verdicts = [client.post("/v1/passages", json=BODY).json()["verdict"] for _ in range(3)]
+    client.post("/v1/passages", json={**BODY, "speed_kmh": 1000.0})  # 422
+    client.get("/v1/bridges/paper-23m")
+    client.get("/v1/bridges/nope")  # 404, same route template
+    client.get("/no/such/route")
+    got = _samples(client)
+
+    latency = got["bridgesafe_http_request_duration_seconds_count"]
+    assert _value(latency, route="/v1/passages", method="POST", status="2xx") == 3
+    assert _value(latency, route="/v1/passages", method="POST", status="4xx") == 1
+    assert _value(latency, route="/v1/bridges/{bridge_id}", method="GET", status="2xx") == 1
+    assert _value(latency, route="/v1/bridges/{bridge_id}", method="GET", status="4xx") == 1
+    assert _value(latency, route="<unmatched>", status="4xx") == 1
+    assert not any("nope" in lab["route"] for lab, _ in latency), "raw paths are no labels"
+    buckets = got["bridgesafe_http_request_duration_seconds_bucket"]
+    assert _value(buckets, route="/v1/passages", method="POST", status="2xx", le="+Inf") == 3
+
+    passages = got["bridgesafe_passages_total"]
+    for verdict in set(verdicts):
+        assert _value(passages, bridge="paper-23m", verdict=verdict) == verdicts.count(verdict)
+    commits = got["bridgesafe_writer_commit_duration_seconds_count"]
+    assert 1 <= _value(commits, outcome="ok") <= 3
+    assert got["bridgesafe_writer_queue_depth"] == [({}, 0.0)]
+
+    assert got["bridgesafe_active_model_info"] == [({"bridge": "paper-23m", "version": "1"}, 1.0)]
+    jobs = dict((lab["state"], v) for lab, v in got["bridgesafe_retrain_jobs"])
+    assert jobs == {s: 0.0 for s in
+                    ("queued", "running", "succeeded", "rejected", "failed", "cancelled")}
+
+
+def test_job_states_are_read_from_the_database_at_scrape_time(client: TestClient) -> None:
+    rt = client.app.state.runtime  # type: ignore[attr-defined]
+    with rt.sessions() as session:
+        for i, status in enumerate(["failed", "failed", "succeeded"]):
+            session.add(JobRow(id=f"job{i}", bridge_id="paper-23m", status=status, params={},
+                               version=str(10 + i)))
+        session.commit()
+    jobs = dict((lab["state"], v) for lab, v in _samples(client)["bridgesafe_retrain_jobs"])
+    assert jobs["failed"] == 2 and jobs["succeeded"] == 1 and jobs["running"] == 0
+
+
+def test_every_app_has_its_own_registry(make_settings: Callable[..., Settings]) -> None:
+    with TestClient(create_app(make_settings())) as first:
+        first.post("/v1/passages", json=BODY)
+    with TestClient(create_app(make_settings())) as second:
+        got = _samples(second)
+    assert "bridgesafe_passages_total" not in got or all(
+        v == 0 for _, v in got["bridgesafe_passages_total"]
+    )
+    assert _value(got.get("bridgesafe_http_request_duration_seconds_count", []),
+                  route="/v1/passages") == 0
