@@ -11,6 +11,7 @@ from fastapi import FastAPI
 
 from app import __doc__ as app_doc
 from app.db import make_engine, make_sessionmaker, migrate
+from app.deps import ReadScope
 from app.errors import install_error_handlers
 from app.jobs import JobRunner
 from app.limits_middleware import BodySizeLimit
@@ -116,7 +117,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                    keys):
         app.include_router(module.router)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
-    app.include_router(metrics_router)
+    app.include_router(metrics_router, dependencies=[ReadScope])
     app.add_middleware(RequestMetrics, metrics=app.state.metrics)
     app.add_middleware(RequestContext)  # outermost: ids and logs every answer, 413s too
     return app
