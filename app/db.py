@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+import fcntl
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import Engine, create_engine, event
+from sqlalchemy import Engine, create_engine, event, text
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session, sessionmaker
 
 #: SQLite busy timeout, ms: the retrain worker process writes job progress concurrently.
 SQLITE_BUSY_TIMEOUT_MS = 10_000
+#: PostgreSQL advisory lock key held while a process migrates and registers (start-up).
+STARTUP_LOCK_KEY = 0x6272_6964_6765  # "bridge"
 
 
 def _sqlite_pragmas(dbapi_conn: Any, _record: Any) -> None:
@@ -64,3 +68,39 @@ def migrate(url: str) -> None:
     cfg.set_main_option("script_location", str(here / "migrations"))
     cfg.set_main_option("sqlalchemy.url", url.replace("%", "%%"))
     command.upgrade(cfg, "head")
+
+
+@contextmanager
+def startup_lock(url: str) -> Iterator[None]:
+    """Hold a lock across processes sharing the database at ``url`` while one starts up
+    (migration, default bridge, model registration), so workers started together take turns.
+
+    PostgreSQL: a session advisory lock; SQLite: ``flock`` on ``<database>.startup.lock``
+    (in-memory databases need none).
+    """
+    parsed = make_url(url)
+    if parsed.get_backend_name() == "sqlite":
+        if not parsed.database or parsed.database == ":memory:":
+            yield
+            return
+        path = Path(parsed.database + ".startup.lock")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("a") as fh:
+            fcntl.flock(fh, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(fh, fcntl.LOCK_UN)
+        return
+    engine = create_engine(url)
+    try:
+        with engine.connect() as conn:
+            conn.execute(text("SELECT pg_advisory_lock(:key)"), {"key": STARTUP_LOCK_KEY})
+            conn.commit()
+            try:
+                yield
+            finally:
+                conn.execute(text("SELECT pg_advisory_unlock(:key)"), {"key": STARTUP_LOCK_KEY})
+                conn.commit()
+    finally:
+        engine.dispose()

@@ -10,9 +10,10 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 
 from app import __doc__ as app_doc
-from app.db import make_engine, make_sessionmaker, migrate
+from app.db import make_engine, make_sessionmaker, migrate, startup_lock
 from app.deps import ReadScope
 from app.errors import install_error_handlers
+from app.follower import follow
 from app.jobs import JobRunner
 from app.limits_middleware import BodySizeLimit
 from app.memory import limit_arenas
@@ -21,6 +22,7 @@ from app.metrics import router as metrics_router
 from app.monitoring.cusum import CusumParams
 from app.monitoring.monitor import Monitor
 from app.observability import RequestContext
+from app.revision import current
 from app.routers import (
     admin,
     bridges,
@@ -45,6 +47,11 @@ log = logging.getLogger(__name__)
 def bootstrap(settings: Settings) -> Runtime:
     """Migrate the database, register bridges and models, load active models."""
     limit_arenas()
+    with startup_lock(settings.database_url):  # workers started together take turns
+        return _bootstrap(settings)
+
+
+def _bootstrap(settings: Settings) -> Runtime:
     migrate(settings.database_url)
     engine = make_engine(settings.database_url)
     sessions = make_sessionmaker(engine)
@@ -68,6 +75,7 @@ def bootstrap(settings: Settings) -> Runtime:
         bridge_service.refresh_cache(session, rt)
         if settings.models_dir.is_dir():
             model_service.scan(session, settings.models_dir)
+        rt.revision = current(session)  # read before the caches: a later change is followed
         model_service.load_active(session, rt)
         bridge_service.refresh_cache(session, rt)
     active = {b: m for b in rt.bridges if (m := rt.models.peek(b)) is not None}
@@ -84,9 +92,11 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     rt.jobs.bind(asyncio.get_running_loop())
     rt.writer.start()
     app.state.runtime = rt
+    following = asyncio.create_task(follow(rt, rt.settings.revision_poll_s))
     try:
         yield
     finally:
+        following.cancel()
         rt.writer.stop()
         rt.monitor.checkpoint_all()
         cut = rt.jobs.shutdown()

@@ -1,4 +1,7 @@
-"""The per-application runtime: settings, database, caches, writer and job runner."""
+"""The per-application runtime: settings, database, caches, writer and job runner.
+
+The caches (bridge records, active models) follow the database through the service
+revision (app.follower)."""
 
 from __future__ import annotations
 
@@ -37,6 +40,8 @@ class Runtime:
     models: ModelRegistry = field(default_factory=ModelRegistry)
     bridges: dict[str, BridgeOut] = field(default_factory=dict)
     exceedance_slots: asyncio.Semaphore = field(default_factory=lambda: asyncio.Semaphore(2))
+    #: Service revision the caches were loaded at (app.follower); -1 before the first load.
+    revision: int = -1
 
     def bridge(self, bridge_id: str) -> BridgeOut:
         """Cached bridge record.

@@ -74,6 +74,11 @@ class Settings(BaseSettings):
         "simcore.pipeline.retrain).",
     )
     register_default_bridge: bool = True
+    revision_poll_s: float = Field(
+        default=0.5, gt=0.0, le=2.0,
+        description="Seconds between two reads of the service revision: a change made "
+        "through another worker process is served here within about this time.",
+    )
     limit_concurrency: int = Field(
         default=1000, ge=1, le=100_000,
         description="Most connections plus in-flight requests one uvicorn worker holds; "

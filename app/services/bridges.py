@@ -13,6 +13,7 @@ from sqlalchemy.orm import Session
 from app.errors import Conflict, InvalidInput, NotFound
 from app.limits import LIMIT_NAMES, admin_basis, code_basis, resolve_bases
 from app.orm import BridgeRow, utcnow
+from app.revision import bump
 from app.runtime import Runtime
 from app.schemas.bridges import (
     BRIDGE_RANGES,
@@ -82,6 +83,8 @@ def ensure_default(session: Session) -> None:
     """Insert the paper's 23.1 m bridge if it is missing."""
     if session.get(BridgeRow, DEFAULT_BRIDGE.id) is None:
         session.add(_new_row(DEFAULT_BRIDGE))
+        session.flush()
+        bump(session)
         session.commit()
 
 
@@ -136,6 +139,8 @@ def create(session: Session, rt: Runtime, data: BridgeCreate) -> BridgeOut:
         raise Conflict(f"bridge {data.id!r} already exists")
     row = _new_row(data)
     session.add(row)
+    session.flush()
+    bump(session)
     session.commit()
     out = to_out(row)
     rt.bridges[out.id] = out
@@ -201,6 +206,7 @@ def update(session: Session, rt: Runtime, bridge_id: str, data: BridgeUpdate) ->
     if data.sensor_noise is not None:
         row.sensor_noise = sensor_noise(row.sensor_noise, data.sensor_noise)
     row.updated_at = now
+    bump(session)
     session.commit()
     out = to_out(row)
     rt.bridges[out.id] = out

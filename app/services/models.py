@@ -7,10 +7,13 @@ import re
 from pathlib import Path
 
 from sqlalchemy import select
+from sqlalchemy.exc import SQLAlchemyError
 from sqlalchemy.orm import Session
 
+from app.audit import audit
 from app.errors import Conflict, InvalidModel, NotFound
 from app.orm import BridgeRow, ModelRow, utcnow
+from app.revision import bump
 from app.runtime import Runtime
 from app.schemas.models import ModelOut
 from app.services.bridges import to_out
@@ -29,30 +32,52 @@ def version_key(version: str) -> tuple[tuple[int, int | str], ...]:
 
 
 def register_dir(session: Session, model_dir: Path) -> ModelRow:
-    """Register (or refresh) the model in ``model_dir`` after checking card and sha256.
+    """Register the model in ``model_dir`` after checking card and sha256; a version already
+    registered with the same file is returned unchanged.
+
+    A registered version is immutable: a changed file (even with the card's sha256 updated to
+    match) is refused for good, at every start-up, until it gets a new version.
 
     Raises
     ------
     InvalidModel
-        Bad card, sha256 mismatch, or a bridge id the database does not know.
+        Bad card, sha256 mismatch, a bridge id the database does not know, or a registered
+        version whose file changed (messages name the model, not the server's path).
     """
-    card = read_card(model_dir)
+    where = _relative(model_dir)
+    try:
+        card = read_card(model_dir)
+    except InvalidModel as exc:
+        raise InvalidModel(exc.detail.replace(str(model_dir), where)) from None
     onnx_path = model_dir / card.onnx.file
+    bridge_id, version = card.bridge_id, card.version
     if not onnx_path.is_file():
-        raise InvalidModel(f"{onnx_path}: ONNX file missing")
+        raise InvalidModel(f"{where}: ONNX file {card.onnx.file} missing")
     sha = file_sha256(onnx_path)
     if sha != card.onnx.sha256.lower():
-        raise InvalidModel(f"{onnx_path}: sha256 {sha} differs from the card's")
-    bridge_id, version = card.bridge_id, card.version
+        raise InvalidModel(f"{where}: sha256 {sha} of {card.onnx.file} differs from the card's")
     if session.get(BridgeRow, bridge_id) is None:
-        raise InvalidModel(f"{model_dir}: card names unknown bridge {bridge_id!r}")
+        raise InvalidModel(f"{where}: card names unknown bridge {bridge_id!r}")
     row = session.get(ModelRow, (bridge_id, version))
-    if row is None:
-        row = ModelRow(bridge_id=bridge_id, version=version, registered_at=utcnow())
-        session.add(row)
-    row.path, row.sha256, row.card = str(model_dir.resolve()), sha, card.data
+    if row is not None:
+        if row.sha256 != sha:
+            raise InvalidModel(
+                f"model {bridge_id}/{version}: sha256 {sha} differs from the "
+                f"registered {row.sha256}; a registered version is immutable, export the "
+                "changed model as a new version")
+        return row
+    row = ModelRow(bridge_id=bridge_id, version=version, registered_at=utcnow(),
+                   path=str(model_dir.resolve()), sha256=sha, card=card.data)
+    session.add(row)
+    session.flush()
+    bump(session)
     session.commit()
     return row
+
+
+def _relative(model_dir: Path) -> str:
+    """``<bridge>/<version>`` of a model directory (its two last parts), no server path."""
+    return "/".join(model_dir.parts[-2:])
 
 
 def stored_card(row: ModelRow) -> Card | None:
@@ -84,10 +109,12 @@ def scan(session: Session, models_dir: Path) -> list[str]:
     for card in sorted(models_dir.glob("*/*/card.json")):
         try:
             register_dir(session, card.parent)
-        except InvalidModel as exc:
+        except (InvalidModel, SQLAlchemyError) as exc:  # a bad card never stops the service
             session.rollback()
-            log.error("model refused: %s", exc.detail)
-            problems.append(exc.detail)
+            reason = exc.detail if isinstance(exc, InvalidModel) else type(exc).__name__
+            log.error("model refused: %s", reason)
+            audit("model.refused", model=_relative(card.parent), reason=reason)
+            problems.append(reason)
     return problems
 
 
@@ -185,18 +212,39 @@ def activate(
     if refusal is not None:
         raise Conflict(refusal)
     with rt.models.activation_lock:
-        model = Surrogate(Path(row.path), threads=rt.settings.onnx_threads)
-        if model.sha256 != row.sha256:
-            raise InvalidModel(
-                f"{row.path}: model.onnx changed since registration (sha256 {model.sha256})"
-            )
-        if (model.bridge_id, model.version) != (bridge_id, version):
-            raise InvalidModel(
-                f"{row.path}: card names {model.model_id}, not {bridge_id}/{version}"
-            )
+        try:
+            model = load_verified(row, rt.settings.onnx_threads)
+        except InvalidModel as exc:
+            audit("model.refused", model=f"{bridge_id}/{version}", reason=exc.detail)
+            raise
         bridge.active_model_version = version
         bridge.updated_at = utcnow()
+        bump(session)
         session.commit()
         rt.models.swap(model)
         rt.bridges[bridge_id] = to_out(bridge)
     return _out(row, rt, True)
+
+
+def load_verified(row: ModelRow, threads: int) -> Surrogate:
+    """Load and warm the registered model of ``row`` after checking its file is the one
+    registered.
+
+    Raises
+    ------
+    InvalidModel
+        The file changed since registration, names another model or cannot run (the message
+        names the model, not the server's path).
+    """
+    model_id = f"{row.bridge_id}/{row.version}"
+    try:
+        model = Surrogate(Path(row.path), threads=threads)
+    except InvalidModel as exc:
+        raise InvalidModel(f"model {model_id}: "
+                           + exc.detail.replace(row.path, model_id)) from None
+    if model.sha256 != row.sha256:
+        raise InvalidModel(f"model {model_id}: the model file changed since registration "
+                           f"(sha256 {model.sha256}, registered {row.sha256})")
+    if (model.bridge_id, model.version) != (row.bridge_id, row.version):
+        raise InvalidModel(f"model {model_id}: its card names {model.model_id}")
+    return model

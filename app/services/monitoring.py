@@ -12,6 +12,7 @@ from app.errors import Conflict, InvalidInput, NotFound
 from app.monitoring import posterior
 from app.monitoring.monitor import Epoch, Likelihood
 from app.orm import AlertRow, BridgeRow, StateAdoptionRow, utcnow
+from app.revision import bump
 from app.runtime import Runtime
 from app.schemas.bridges import BridgeOut, state_std_error
 from app.schemas.monitoring import (
@@ -159,6 +160,7 @@ def adopt(session: Session, rt: Runtime, bridge_id: str, note: str | None) -> Ad
         session.add(adoption)
         session.flush()
         rt.monitor.restart_epoch(session.connection(), bridge_id, adoption.model_version)
+        bump(session)  # every process reloads the adopted state
         session.commit()
         rt.bridges[bridge_id] = to_out(row)
     return _adoption_out(adoption)
