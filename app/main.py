@@ -73,8 +73,10 @@ def _bootstrap(settings: Settings) -> Runtime:
         if stale:
             log.warning("marked %d interrupted retrain job(s) failed", stale)
         bridge_service.refresh_cache(session, rt)
-        if settings.models_dir.is_dir():
-            model_service.scan(session, settings.models_dir)
+        retrain_service.discard_all_unregistered(session, settings)
+        for root in retrain_service.model_dirs(settings):  # shipped, then retrained versions
+            if root.is_dir():
+                model_service.scan(session, root)
         rt.revision = current(session)  # read before the caches: a later change is followed
         model_service.load_active(session, rt)
         bridge_service.refresh_cache(session, rt)

@@ -22,7 +22,7 @@ from sqlalchemy import (
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
 #: Job states; ``queued`` and ``running`` are "active" (one per bridge at a time); ``succeeded``,
-#: ``rejected`` and ``failed`` are terminal (``app.vocab.JobStatus``).
+#: ``rejected``, ``failed`` and ``cancelled`` are terminal (``app.vocab.JobStatus``).
 JOB_ACTIVE_STATES = ("queued", "running")
 
 

@@ -28,7 +28,13 @@ class Settings(BaseSettings):
         description="Any SQLAlchemy URL; SQLite files run in WAL mode with synchronous=FULL.",
     )
     models_dir: Path = Field(
-        default=Path("models"), description="Root of models/<bridge>/<version>/."
+        default=Path("models"),
+        description="Root of the shipped models/<bridge>/<version>/; only read.",
+    )
+    retrained_models_dir: Path = Field(
+        default=Path("data") / "models",
+        description="Writable root where retrains write <bridge>/<version>/ (and their "
+        "campaigns); scanned at start-up beside MODELS_DIR.",
     )
     admin_api_key: SecretStr | None = Field(
         default=None,
@@ -72,6 +78,12 @@ class Settings(BaseSettings):
         default="simcore.pipeline:retrain",
         description="'module:function' run in the retrain worker process (signature of "
         "simcore.pipeline.retrain).",
+    )
+    retrain_dask_scheduler: str | None = Field(
+        default=None,
+        pattern=r"^(tcp|tls|ucx|inproc)://\S+$",
+        description="Dask scheduler address (e.g. tcp://host:8786): a retrain's Monte-Carlo "
+        "campaigns run on that cluster; unset = local processes of the worker.",
     )
     register_default_bridge: bool = True
     revision_poll_s: float = Field(

@@ -30,5 +30,7 @@ ReferenceName = Literal["static_deflection", "static_acceleration", "none"]
 Verdict = Literal["pass", "warning", "fail", "unknown"]
 VERDICTS: tuple[str, ...] = get_args(Verdict)
 #: State of a retrain job; ``queued`` and ``running`` are active, the others terminal
-#: (``rejected``: the candidate failed the activation gate and was never written).
-JobStatus = Literal["queued", "running", "succeeded", "rejected", "failed"]
+#: (``rejected``: the candidate failed the activation gate and was never written;
+#: ``cancelled``: stopped by an admin).
+JobStatus = Literal["queued", "running", "succeeded", "rejected", "failed", "cancelled"]
+JOB_STATUSES: tuple[str, ...] = get_args(JobStatus)

@@ -81,6 +81,7 @@ def retrain(
     version: str,
     progress: Callable[[float, str], None] | None = None,
     workers: int | None = None,
+    scheduler: str | None = None,
     active_model_dir: Path | None = None,
     base_config: Mapping[str, Any] | None = None,
     thresholds: GateThresholds = DEFAULT_THRESHOLDS,
@@ -109,6 +110,9 @@ def retrain(
         ``progress(fraction, message)`` with fraction in [0, 1].
     workers : int or None
         Local worker processes of the campaign (None: all cores).
+    scheduler : str or None
+        Dask scheduler address (e.g. ``tcp://host:8786``): the campaigns run on that cluster
+        instead of local processes.
     active_model_dir : Path or None
         The bridge's active model, which the candidate must not be worse than.
     base_config : mapping or None
@@ -151,6 +155,7 @@ def retrain(
         base,
         dataset,
         workers=workers,
+        scheduler=scheduler,
         progress_bar=False,
         progress=lambda f, m: report(_CAMPAIGN_SHARE * f, f"campaign: {m}"),
     )
@@ -159,6 +164,7 @@ def retrain(
         base,
         validation,
         workers=workers,
+        scheduler=scheduler,
         progress_bar=False,
         progress=lambda f, m: report(_CAMPAIGN_SHARE + _VALIDATION_SHARE * f, f"validation: {m}"),
     )

@@ -110,6 +110,7 @@ class JobOut(BaseModel):
     card's held-out metrics and ``gate`` its passed gate. ``rejected``: the candidate failed
     the gate, nothing was written or registered, ``gate`` says why; the active model is
     untouched. ``failed``: ``error`` says what went wrong; the active model is untouched.
+    ``cancelled``: stopped by an admin, nothing registered.
     """
 
     id: str

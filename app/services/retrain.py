@@ -5,6 +5,11 @@ and an independent validation campaign on the bridge's full definition, trains a
 checks it against the activation gate and the bridge's active model. A candidate that fails
 the gate is never written; its job ends ``rejected`` with the gate's metrics and reasons, and
 the active model keeps serving.
+
+Retrained versions are written under ``RETRAINED_MODELS_DIR``, never into the shipped
+``MODELS_DIR``; version numbers continue across both. Every change of a job's state is fenced
+by its current state (an ``UPDATE ... WHERE status = ...``), so a job failed by a restart or
+cancelled is never overwritten, and a model is registered only from a job still ``running``.
 """
 
 from __future__ import annotations
@@ -12,14 +17,16 @@ from __future__ import annotations
 import json
 import logging
 import math
+import shutil
 import uuid
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import select, update
+from sqlalchemy import desc, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from app.audit import audit
 from app.errors import Conflict, DomainError, InvalidInput, InvalidModel, NotFound
 from app.orm import JOB_ACTIVE_STATES, JobRow, ModelRow, utcnow
 from app.runtime import Runtime
@@ -27,9 +34,13 @@ from app.schemas.bridges import BRIDGE_RANGES, BridgeOut
 from app.schemas.models import JobOut, RetrainIn
 from app.services import models as model_service
 from app.services.bridges import simcore_bridge_config
+from app.settings import Settings
 from app.surrogate import read_card
 
 log = logging.getLogger(__name__)
+
+#: Message of a ``running`` job whose model is being registered: too late to cancel it.
+REGISTERING = "registering the model"
 
 
 class InvalidRetrain(InvalidInput):
@@ -45,13 +56,15 @@ def to_out(row: JobRow) -> JobOut:
     return JobOut.model_validate(row, from_attributes=True)
 
 
-def next_version(session: Session, models_dir: Path, bridge_id: str) -> str:
-    """Smallest integer version above every registered or on-disk version of the bridge."""
+def next_version(session: Session, models_dirs: list[Path], bridge_id: str) -> str:
+    """Smallest integer version above every registered, job or on-disk version of the bridge
+    (on disk: in any of ``models_dirs``)."""
     names = set(session.scalars(select(ModelRow.version).where(ModelRow.bridge_id == bridge_id)))
     names |= set(session.scalars(select(JobRow.version).where(JobRow.bridge_id == bridge_id)))
-    bridge_dir = models_dir / bridge_id
-    if bridge_dir.is_dir():
-        names |= {p.name for p in bridge_dir.iterdir()}
+    for models_dir in models_dirs:
+        bridge_dir = models_dir / bridge_id
+        if bridge_dir.is_dir():
+            names |= {p.name for p in bridge_dir.iterdir()}
     numbers = [int(n) for n in names if n.isdigit()]
     return str(max(numbers, default=0) + 1)
 
@@ -93,10 +106,12 @@ def worker_kwargs(
     models_dir: Path,
     version: str,
     active_model_dir: Path | None,
+    scheduler: str | None = None,
 ) -> dict[str, Any]:
     """Keyword arguments of ``simcore.pipeline.retrain`` for a job (``progress`` is added by
-    the worker); plain values, sent to the spawned process."""
-    return {
+    the worker); plain values, sent to the spawned process. ``scheduler`` (a Dask scheduler
+    address, sent only when set) runs the campaigns on that cluster."""
+    kwargs: dict[str, Any] = {
         "bridge_id": req.bridge_id,
         "bridge": dict(bridge),
         "plan": req.plan,
@@ -106,6 +121,15 @@ def worker_kwargs(
         "version": version,
         "active_model_dir": None if active_model_dir is None else str(active_model_dir),
     }
+    if scheduler is not None:
+        kwargs["scheduler"] = scheduler
+    return kwargs
+
+
+def model_dirs(settings: Settings) -> list[Path]:
+    """Where registered versions live: the shipped ``MODELS_DIR`` (read only) and
+    ``RETRAINED_MODELS_DIR`` (where retrains write)."""
+    return [settings.models_dir, settings.retrained_models_dir]
 
 
 def start(session: Session, rt: Runtime, req: RetrainIn) -> JobOut:
@@ -126,7 +150,7 @@ def start(session: Session, rt: Runtime, req: RetrainIn) -> JobOut:
     )
     if running is not None:
         raise Conflict(f"a retrain of bridge {req.bridge_id!r} is already active (job {running})")
-    version = next_version(session, rt.settings.models_dir, req.bridge_id)
+    version = next_version(session, model_dirs(rt.settings), req.bridge_id)
     active = active_model_dir(session, bridge)
     row = JobRow(
         id=uuid.uuid4().hex,
@@ -144,7 +168,11 @@ def start(session: Session, rt: Runtime, req: RetrainIn) -> JobOut:
     except IntegrityError:
         session.rollback()
         raise Conflict(f"a retrain of bridge {req.bridge_id!r} is already active") from None
-    kwargs = worker_kwargs(req, config, rt.settings.models_dir, version, active)
+    rt.settings.retrained_models_dir.mkdir(parents=True, exist_ok=True)
+    kwargs = worker_kwargs(req, config, rt.settings.retrained_models_dir, version, active,
+                           rt.settings.retrain_dask_scheduler)
+    audit("job.queued", job_id=row.id, bridge_id=row.bridge_id, version=version,
+          params=row.params)
     rt.jobs.launch(
         row.id, kwargs, lambda job_id, outcome, payload: finish(rt, job_id, outcome, payload)
     )
@@ -155,16 +183,23 @@ def finish(rt: Runtime, job_id: str, outcome: str, payload: str) -> None:
     """Record a worker's outcome; whatever goes wrong here, the job ends terminal.
 
     ``ok``: register the new version (card and sha256 checked; its gate must have passed)
-    and activate it if asked. ``rejected``: store the gate result, register nothing.
-    ``error``: store the message. The active model is changed only by a successful
-    activation.
+    and activate it if asked, only if the job is still ``running``. ``rejected``: store the
+    gate result, register nothing. ``error``: store the message. The active model is changed
+    only by a successful activation. A job that was failed or cancelled meanwhile keeps its
+    state; the version directory of a job that did not succeed is removed.
     """
     try:
         _finish(rt, job_id, outcome, payload)
     except Exception as exc:
         log.exception("recording the outcome of job %s failed", job_id)
         with rt.sessions() as session:
-            fail_active(session, f"recording the outcome failed: {exc!r}"[:2000], [job_id])
+            reason = f"recording the outcome failed: {exc!r}"[:2000]
+            if fail_active(session, reason, [job_id]):
+                audit("job.failed", job_id=job_id, error=reason)
+    with rt.sessions() as session:
+        job = session.get(JobRow, job_id)
+        if job is not None:
+            discard_unregistered(session, rt.settings, job)
 
 
 def _finish(rt: Runtime, job_id: str, outcome: str, payload: str) -> None:
@@ -178,6 +213,9 @@ def _finish(rt: Runtime, job_id: str, outcome: str, payload: str) -> None:
             gate = json.loads(payload)
             status, message = "rejected", "rejected by the activation gate"
         elif outcome == "ok":
+            if not _claim(session, job_id):
+                log.warning("job %s is no longer running; its model is not registered", job_id)
+                return
             try:
                 status, metrics, gate, message = _register(session, rt, job, Path(payload))
             except DomainError as exc:
@@ -185,12 +223,50 @@ def _finish(rt: Runtime, job_id: str, outcome: str, payload: str) -> None:
                 error = f"model refused: {exc.detail}"
         else:
             error = payload
-        job = session.get(JobRow, job_id)
-        assert job is not None
-        job.status, job.message, job.finished_at = status, message, utcnow()
-        job.error, job.metrics, job.gate = error, metrics, gate
-        job.progress = 1.0 if status != "failed" else job.progress
+        values: dict[str, Any] = {"status": status, "message": message, "error": error,
+                                  "metrics": metrics, "gate": gate, "finished_at": utcnow()}
+        if status != "failed":
+            values["progress"] = 1.0
+        ended = session.execute(
+            update(JobRow).where(JobRow.id == job_id, JobRow.status.in_(JOB_ACTIVE_STATES))
+            .values(**values)
+        ).rowcount  # type: ignore[attr-defined]
         session.commit()
+        if ended:
+            audit(f"job.{status}", job_id=job_id, bridge_id=job.bridge_id, version=job.version,
+                  error=error)
+
+
+def _claim(session: Session, job_id: str) -> bool:
+    """Mark a ``running`` job as registering its model (no longer cancellable); ``False``
+    when it is not running any more (failed by a restart, cancelled)."""
+    claimed = session.execute(
+        update(JobRow).where(JobRow.id == job_id, JobRow.status == "running")
+        .values(message=REGISTERING)
+    ).rowcount  # type: ignore[attr-defined]
+    session.commit()
+    return bool(claimed)
+
+
+def discard_unregistered(session: Session, settings: Settings, job: JobRow) -> None:
+    """Remove the version directory a job that did not succeed left in RETRAINED_MODELS_DIR
+    (a worker cut short after its export), so that no later scan registers it."""
+    if job.status in ("succeeded", *JOB_ACTIVE_STATES):
+        return
+    if session.get(ModelRow, (job.bridge_id, job.version)) is not None:
+        return
+    leftover = settings.retrained_models_dir / job.bridge_id / job.version
+    if leftover.is_dir():
+        log.warning("removing %s, written by job %s which ended %s", leftover, job.id,
+                    job.status)
+        shutil.rmtree(leftover, ignore_errors=True)
+
+
+def discard_all_unregistered(session: Session, settings: Settings) -> None:
+    """:func:`discard_unregistered` for every job that ended without success (start-up)."""
+    ended = select(JobRow).where(JobRow.status.in_(("failed", "rejected", "cancelled")))
+    for job in session.scalars(ended):
+        discard_unregistered(session, settings, job)
 
 
 def _register(
@@ -226,6 +302,50 @@ def get(session: Session, job_id: str) -> JobOut:
     row = session.get(JobRow, job_id)
     if row is None:
         raise NotFound(f"job {job_id!r} not found")
+    return to_out(row)
+
+
+def list_jobs(
+    session: Session, bridge_id: str | None, status: str | None, limit: int
+) -> list[JobOut]:
+    """Jobs, newest first, optionally of one bridge and in one state."""
+    stmt = select(JobRow).order_by(desc(JobRow.created_at), desc(JobRow.id)).limit(limit)
+    if bridge_id is not None:
+        stmt = stmt.where(JobRow.bridge_id == bridge_id)
+    if status is not None:
+        stmt = stmt.where(JobRow.status == status)
+    return [to_out(row) for row in session.scalars(stmt)]
+
+
+def cancel(session: Session, rt: Runtime, job_id: str) -> JobOut:
+    """Cancel a queued or running job: it ends ``cancelled`` and its worker tree is killed.
+
+    Raises
+    ------
+    NotFound
+        Unknown job.
+    Conflict
+        The job has ended already, or is registering its model.
+    """
+    cancelled = session.execute(
+        update(JobRow)
+        .where(JobRow.id == job_id, JobRow.status.in_(JOB_ACTIVE_STATES),
+               JobRow.message != REGISTERING)
+        .values(status="cancelled", message="cancelled", finished_at=utcnow())
+    ).rowcount  # type: ignore[attr-defined]
+    session.commit()
+    row = session.get(JobRow, job_id)
+    if row is None:
+        raise NotFound(f"job {job_id!r} not found")
+    if not cancelled:
+        if row.status in JOB_ACTIVE_STATES:
+            raise Conflict(f"job {job_id} is registering its model and can no longer be "
+                           "cancelled")
+        raise Conflict(f"job {job_id} has ended already ({row.status}); only a queued or "
+                       "running job can be cancelled")
+    rt.jobs.cancel(job_id)
+    audit("job.cancelled", job_id=job_id, bridge_id=row.bridge_id, version=row.version)
+    session.refresh(row)
     return to_out(row)
 
 

@@ -13,14 +13,21 @@ service passes) and runs in the spawned worker process, so simcore is imported l
   the committed 300-passage fresh set against the bridge's active model; it raises
   ``GateRejected`` (40 passages cannot earn activation) and writes nothing;
 - :func:`retrain_cheap` is ``simcore.pipeline.retrain`` itself with cheap passages (a
-  moving-force 2-car train, dt 2 ms, 4 modes) on one core.
+  moving-force 2-car train, dt 2 ms, 4 modes) on one core, or on a Dask cluster;
+- :func:`retrain_long` is that retrain on 10 000 passages with a pool of 2 processes: minutes
+  of a real campaign, for tests that stop or kill the service while it runs;
+- :func:`retrain_dies` starts a process pool, then exits with ``os._exit(3)`` (the pool
+  worker keeps the result pipe open); :func:`retrain_killed` kills itself with SIGKILL.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import signal
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -131,10 +138,45 @@ def retrain_tiny(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: i
 
 def retrain_cheap(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: int, seed: int,
                   models_dir: Path, version: str, progress: Progress = None,
-                  active_model_dir: Path | None = None) -> Path:
-    """``simcore.pipeline.retrain`` with the service's arguments, cheap passages, one core."""
+                  active_model_dir: Path | None = None, scheduler: str | None = None) -> Path:
+    """``simcore.pipeline.retrain`` with the service's arguments, cheap passages, one core
+    (or the Dask cluster at ``scheduler``)."""
     from simcore.pipeline import retrain
 
     return retrain(bridge_id, bridge, plan, n_samples, seed, models_dir, version,
-                   progress=progress, workers=1, active_model_dir=active_model_dir,
+                   progress=progress, workers=1, scheduler=scheduler,
+                   active_model_dir=active_model_dir, base_config=CHEAP_BASE)
+
+
+def retrain_long(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: int, seed: int,
+                 models_dir: Path, version: str, progress: Progress = None,
+                 active_model_dir: Path | None = None) -> Path:
+    """A real campaign of 10 000 cheap passages on 2 pool processes (minutes)."""
+    from simcore.pipeline import retrain
+
+    return retrain(bridge_id, bridge, plan, 10_000, seed, models_dir, version,
+                   progress=progress, workers=2, active_model_dir=active_model_dir,
                    base_config=CHEAP_BASE)
+
+
+def retrain_dies(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: int, seed: int,
+                 models_dir: Path, version: str, progress: Progress = None,
+                 active_model_dir: Path | None = None) -> Path:
+    """Dies mid-campaign, its pool worker alive and holding the worker's inherited pipes."""
+    pool = ProcessPoolExecutor(max_workers=1)
+    pool.submit(time.sleep, 0.01).result()  # the pool process now exists
+    if progress is not None:
+        progress(0.1, "campaign running")
+    time.sleep(1.0)
+    os._exit(3)
+
+
+def retrain_killed(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: int,
+                   seed: int, models_dir: Path, version: str, progress: Progress = None,
+                   active_model_dir: Path | None = None) -> Path:
+    """Killed by a signal (as by the OOM killer)."""
+    if progress is not None:
+        progress(0.1, "campaign running")
+    time.sleep(1.0)
+    os.kill(os.getpid(), signal.SIGKILL)
+    raise AssertionError("unreachable")

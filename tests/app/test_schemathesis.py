@@ -32,6 +32,7 @@ def api_schema(tmp_path_factory: pytest.TempPathFactory) -> Iterator[schemathesi
     build_model(root / "models", "paper-23m", "1")
     app = create_app(Settings(
         database_url=f"sqlite:///{root / 'st.db'}", models_dir=root / "models",
+        retrained_models_dir=root / "retrained-models",
         admin_api_key=ADMIN_KEY, retrain_target="tests.app.retrainfactory:retrain_small",
         max_exceedance_samples=20_000, onnx_threads=1,
     ))
