@@ -12,6 +12,7 @@ from fastapi import FastAPI
 from app import __doc__ as app_doc
 from app.db import make_engine, make_sessionmaker, migrate, startup_lock
 from app.deps import ReadScope
+from app.docs_ui import install_docs
 from app.errors import install_error_handlers
 from app.follower import follow
 from app.jobs import JobRunner
@@ -121,10 +122,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         "analyses (FORM/SORM, importance sampling, subset simulation, EN 1990 targets). "
         'SI units, the unit in each field name. Errors: {"error", "detail"}.',
         lifespan=lifespan,
+        docs_url=None,  # served by app.docs_ui with local assets
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.metrics = AppMetrics()
     install_error_handlers(app)
+    install_docs(app)
     for module in (health, bridges, models, passages, monitoring, exceedance, reliability, admin,
                    keys):
         app.include_router(module.router)
