@@ -26,3 +26,55 @@ def test_register_prints_bridges_and_active_models(
     assert out["bridges"] == ["paper-23m"] and out["active_models"] == {"paper-23m": "1"}
     assert out["cards_found"] == 1 and out["models_registered"] == 1
     assert (tmp_path / "new" / "cli.db").is_file(), "database directory created"
+
+
+def _register_in(cwd: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+                 **env: str) -> tuple[int, dict[str, object]]:
+    """``register`` run from ``cwd`` with only ``env`` set (default relative paths otherwise)."""
+    for name in ("DATABASE_URL", "MODELS_DIR", "RETRAINED_MODELS_DIR"):
+        monkeypatch.delenv(name, raising=False)
+    for name, value in env.items():
+        monkeypatch.setenv(name, value)
+    monkeypatch.chdir(cwd)
+    get_settings.cache_clear()
+    try:
+        code = cli.main(["register"])
+    finally:
+        get_settings.cache_clear()
+    return code, json.loads(capsys.readouterr().out)
+
+
+def test_register_elsewhere_creates_no_empty_database(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+) -> None:
+    code, out = _register_in(tmp_path, monkeypatch, capsys)
+    assert code == cli.NOTHING_TO_SERVE
+    assert out["models_dir"] == str(tmp_path / "models") and out["models_dir_exists"] is False
+    assert "models directory absent" in str(out["error"])
+    assert out["database_created"] is False
+    assert not (tmp_path / "data").exists(), "no empty database left behind"
+
+
+def test_register_with_an_empty_models_dir_says_no_card(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+) -> None:
+    (tmp_path / "models" / "paper-23m").mkdir(parents=True)
+    code, out = _register_in(tmp_path, monkeypatch, capsys)
+    assert code == cli.NOTHING_TO_SERVE and out["cards_found"] == 0
+    assert "no model card found" in str(out["error"])
+    assert not (tmp_path / "data").exists()
+
+
+def test_register_of_an_existing_database_without_models_dir(
+    tmp_path: Path, models_dir: Path, monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    db = f"sqlite:///{tmp_path / 'kept.db'}"
+    assert _register_in(tmp_path, monkeypatch, capsys, DATABASE_URL=db,
+                        MODELS_DIR=str(models_dir))[0] == 0
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    code, out = _register_in(elsewhere, monkeypatch, capsys, DATABASE_URL=db)
+    assert code == 0, out  # the database already records a model that is still on disk
+    assert out["models_dir_exists"] is False and out["models_registered"] == 1
+    assert out["active_models"] == {"paper-23m": "1"}
