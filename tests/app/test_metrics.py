@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from collections.abc import Callable
+from pathlib import Path
 
 from fastapi.testclient import TestClient
 from prometheus_client.parser import text_string_to_metric_families
@@ -81,3 +85,28 @@ def test_every_app_has_its_own_registry(make_settings: Callable[..., Settings]) 
     )
     assert _value(got.get("bridgesafe_http_request_duration_seconds_count", []),
                   route="/v1/passages") == 0
+
+
+def _in_process(code: str, metrics_dir: Path) -> str:
+    env = {**os.environ, "PROMETHEUS_MULTIPROC_DIR": str(metrics_dir)}
+    run = subprocess.run([sys.executable, "-c", "from app.metrics import AppMetrics\n" + code],
+                         env=env, capture_output=True, text=True, timeout=60, check=True)
+    return run.stdout
+
+
+def test_multiprocess_mode_sums_the_workers(tmp_path: Path) -> None:
+    """Two worker processes record into PROMETHEUS_MULTIPROC_DIR; a third one's scrape sums
+    them, and a stopped worker's queue depth is dropped."""
+    row = "{'bridge_id': 'b1', 'verdict': 'pass'}"
+    _in_process(f"m = AppMetrics(); m.writer.committed(0.01, [{row}] * 3)\n"
+                "m.writer.queued(); m.writer.queued(); m.process_stopped()", tmp_path)
+    _in_process(f"m = AppMetrics(); m.writer.committed(0.02, [{row}] * 4); m.writer.queued()",
+                tmp_path)
+    text = _in_process("import sys; sys.stdout.write(AppMetrics().exposition().decode())",
+                       tmp_path)
+    got = {s.name: s for f in text_string_to_metric_families(text) for s in f.samples
+           if not s.name.endswith("_created")}
+    assert got["bridgesafe_passages_total"].value == 7
+    assert got["bridgesafe_writer_commit_duration_seconds_count"].value == 2
+    # the second process exited without process_stopped(): its file stays and counts (1)
+    assert got["bridgesafe_writer_queue_depth"].value == 1
