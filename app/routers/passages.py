@@ -4,13 +4,17 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Header, Query
+from fastapi import APIRouter, Header, Path, Query
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, StreamingResponse
 
 from app.deps import IngestScope, ReadScope, RuntimeDep, SessionDep
 from app.schemas.common import ERROR_RESPONSES, UtcSafeDatetime
 from app.schemas.passages import (
+    PASSAGE_ID_PATTERN,
+    Cursor,
     ListFormat,
+    ListOrder,
     PassageBatchIn,
     PassageBatchOut,
     PassageIn,
@@ -24,6 +28,8 @@ router = APIRouter(prefix="/v1/passages", tags=["passages"], responses=ERROR_RES
 _WINDOW = " (ISO 8601 with zone; 1970-01-01T00:00:00Z to 9999-12-30T23:59:59Z in UTC)"
 _SINCE = "passed_at >= since" + _WINDOW
 _UNTIL = "passed_at < until" + _WINDOW
+_CURSOR = "next_cursor of the previous page (same filters and order)"
+_ORDER = "asc: oldest first (default); desc: newest first"
 
 
 @router.post(
@@ -34,18 +40,26 @@ _UNTIL = "passed_at < until" + _WINDOW
     responses={200: {"model": PassageOut, "description": "Idempotent replay: stored answer"}},
 )
 async def post_passage(data: PassageIn, rt: RuntimeDep) -> JSONResponse:
-    """Evaluate one passage; answered 201 only after it is durably stored."""
+    """Evaluate one passage; answered 201 (``Location`` its URL) only after it is durably
+    stored."""
     answers, replayed = await service.record(rt, [data])
-    return JSONResponse(answers[0], status_code=200 if replayed else 201)
+    if replayed:
+        return JSONResponse(answers[0], status_code=200)
+    return JSONResponse(answers[0], status_code=201,
+                        headers={"Location": f"{router.prefix}/{answers[0]['id']}"})
 
 
 @router.post("/batch", status_code=201, response_model=PassageBatchOut,
              dependencies=[IngestScope])
 async def post_batch(data: PassageBatchIn, rt: RuntimeDep) -> JSONResponse:
-    """Evaluate up to 1000 passages, stored in one transaction (all or none)."""
+    """Evaluate up to 1000 passages, stored in one transaction (all or none).
+
+    No ``Location``: a batch creates many resources, each answer names its ``id``
+    (``GET /v1/passages/{id}``). The answer is encoded in the thread pool too."""
     answers, replayed = await service.record(rt, data.passages)
     body = {"passages": answers, "created": len(answers) - replayed, "replayed": replayed}
-    return JSONResponse(body, status_code=201 if len(answers) > replayed else 200)
+    status = 201 if len(answers) > replayed else 200
+    return await run_in_threadpool(JSONResponse, body, status_code=status)
 
 
 @router.get(
@@ -61,18 +75,29 @@ def list_passages(
     since: Annotated[UtcSafeDatetime | None, Query(description=_SINCE)] = None,
     until: Annotated[UtcSafeDatetime | None, Query(description=_UNTIL)] = None,
     verdict: Verdict | None = None,
-    cursor: Annotated[str | None, Query(max_length=64)] = None,
+    cursor: Annotated[Cursor | None, Query(max_length=64, description=_CURSOR)] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    order: Annotated[ListOrder, Query(description=_ORDER)] = "asc",
     format: ListFormat | None = None,
     accept: Annotated[str | None, Header(include_in_schema=False)] = None,
 ) -> JSONResponse | StreamingResponse:
-    """Stored passages oldest first; ``format=csv`` (or Accept: text/csv) streams all matches."""
+    """Stored passages in storage order (``order``, oldest first by default); ``format=csv``
+    (or Accept: text/csv) streams all matches from ``cursor`` on."""
     if format == "csv" or (format is None and accept is not None and "text/csv" in accept):
-        lines = service.csv_lines(rt, bridge_id, since, until, verdict, cursor)
+        lines = service.csv_lines(rt, bridge_id, since, until, verdict, cursor, order)
         return StreamingResponse(
             lines,
             media_type="text/csv",
             headers={"Content-Disposition": 'attachment; filename="passages.csv"'},
         )
-    items, next_cursor = service.page(session, bridge_id, since, until, verdict, cursor, limit)
+    items, next_cursor = service.page(session, bridge_id, since, until, verdict, cursor, limit,
+                                      order)
     return JSONResponse({"items": items, "next_cursor": next_cursor})
+
+
+@router.get("/{passage_id}", response_model=PassageOut, dependencies=[ReadScope])
+def get_passage(
+    passage_id: Annotated[str, Path(pattern=PASSAGE_ID_PATTERN)], session: SessionDep
+) -> JSONResponse:
+    """The stored answer of one passage, exactly as acknowledged."""
+    return JSONResponse(service.get(session, passage_id))

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
+from fastapi import FastAPI
 from pydantic import BaseModel, Field, model_validator
 
 from app.schemas.bridges import BRIDGE_ID_PATTERN, DEFAULT_BRIDGE_ID
@@ -104,7 +105,11 @@ class ExceedanceIn(StrictModel):
     variables: dict[FeatureName, Distribution] = Field(
         default_factory=dict, description="Per-feature override of the preset's distribution."
     )
-    n_samples: int = Field(1_000_000, ge=1000, le=50_000_000, description="Capped by settings.")
+    n_samples: int = Field(
+        1_000_000, ge=1000, le=50_000_000,
+        description="Monte Carlo samples; at most this server's MAX_EXCEEDANCE_SAMPLES (the "
+        "maximum shown here), by default 1000000 or that cap if lower.",
+    )
     include_irregularity_scatter: bool = Field(
         True,
         description="Draw one passage per sample from the model's lognormal predictive "
@@ -197,3 +202,24 @@ class ExceedanceOut(BaseModel):
     elapsed_s: float
     model_id: str
     model_version: str
+
+
+#: Request fields bounded by the setting ``max_exceedance_samples``: (schema, field).
+SAMPLE_CAPPED_FIELDS = (("ExceedanceIn", "n_samples"), ("ReliabilityIn", "max_evaluations"))
+
+
+def document_sample_cap(app: FastAPI, cap: int) -> None:
+    """Show this server's sample cap as the OpenAPI ``maximum`` of the fields in
+    :data:`SAMPLE_CAPPED_FIELDS` (the models carry only the hard bound 5e7)."""
+    build = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        spec = build()
+        schemas = spec.get("components", {}).get("schemas", {})
+        for model, field in SAMPLE_CAPPED_FIELDS:
+            prop = schemas.get(model, {}).get("properties", {}).get(field)
+            if prop is not None:
+                prop["maximum"] = cap
+        return spec
+
+    app.openapi = openapi  # type: ignore[method-assign]

@@ -2,14 +2,29 @@
 
 from __future__ import annotations
 
-from datetime import datetime
+import base64
+import re
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, Strict, StrictBool, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    Strict,
+    StrictBool,
+    model_validator,
+)
 from pydantic_core import PydanticCustomError
 
 from app.schemas.bridges import BRIDGE_ID_PATTERN, DEFAULT_BRIDGE_ID
-from app.schemas.common import Range, StrictModel, UtcSafeDatetime, with_examples
+from app.schemas.common import (
+    Range,
+    StoredDatetime,
+    StrictModel,
+    UtcSafeDatetime,
+    with_examples,
+)
 from app.vocab import Verdict
 
 #: Physically possible values of the passage inputs (anything else is refused with 422);
@@ -241,8 +256,8 @@ class PassageOut(BaseModel):
 
     id: str
     bridge_id: str
-    passed_at: datetime
-    created_at: datetime
+    passed_at: StoredDatetime
+    created_at: StoredDatetime
     client_passage_id: str | None
     inputs: dict[str, float] = Field(description="Surrogate features used, card order, SI units.")
     responses: list[ResponseValue]
@@ -283,10 +298,55 @@ class PassageBatchOut(BaseModel):
 
 
 class PassagePage(BaseModel):
-    """One page of stored passages, oldest first; pass ``next_cursor`` to continue."""
+    """One page of stored passages in the order asked for; pass ``next_cursor`` (with the
+    same filters and order) to continue."""
 
     items: list[PassageOut]
     next_cursor: str | None
 
 
 ListFormat = Literal["json", "csv"]
+#: Listing order by storage sequence: ``asc`` oldest first (default), ``desc`` newest first.
+ListOrder = Literal["asc", "desc"]
+
+#: Largest row number a cursor may carry (a signed 64-bit SQL integer).
+MAX_CURSOR_SEQ = 2**63 - 1
+_CURSOR = re.compile(r"s(0|[1-9][0-9]{0,18})")
+CURSOR_MESSAGE = "not a cursor issued by this service"
+
+
+def encode_cursor(seq: int) -> str:
+    """Opaque cursor for the rows after ``seq`` (in the listing's order)."""
+    return base64.urlsafe_b64encode(f"s{seq}".encode()).decode().rstrip("=")
+
+
+def decode_cursor(cursor: str) -> int:
+    """Inverse of :func:`encode_cursor`.
+
+    Raises
+    ------
+    PydanticCustomError
+        Not a cursor this service issued: not ``s<seq>`` in base64, or ``seq`` not an
+        ASCII decimal in [0, 2**63 - 1] (larger ones overflow a SQL integer).
+    """
+    try:
+        raw = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4)).decode("ascii")
+    except (ValueError, UnicodeDecodeError):
+        raw = ""
+    match = _CURSOR.fullmatch(raw)
+    if match is None or int(match[1]) > MAX_CURSOR_SEQ:
+        raise PydanticCustomError("cursor_invalid", CURSOR_MESSAGE)
+    return int(match[1])
+
+
+def _check_cursor(cursor: str) -> str:
+    decode_cursor(cursor)
+    return cursor
+
+
+#: The ``cursor`` query parameter, checked while the request is validated (a bad one is a
+#: 422 naming ``query.cursor``, also before a CSV stream starts).
+Cursor = Annotated[str, AfterValidator(_check_cursor)]
+
+#: A passage id as answered (``id``): 32 lowercase hex digits.
+PASSAGE_ID_PATTERN = r"^[0-9a-f]{32}$"

@@ -107,8 +107,11 @@ def compute(rt: Runtime, req: ExceedanceIn) -> ExceedanceOut:
     """
     start = time.perf_counter()
     cap = rt.settings.max_exceedance_samples
+    if "n_samples" not in req.model_fields_set and req.n_samples > cap:
+        req = req.model_copy(update={"n_samples": cap})
     if req.n_samples > cap:
-        raise InvalidInput(f"n_samples: {req.n_samples} above the allowed maximum {cap}")
+        message = f"n_samples: {req.n_samples} above the allowed maximum {cap}"
+        raise InvalidInput(message, {"n_samples": message})
     bridge = rt.bridge(req.bridge_id)
     model = rt.models.get(req.bridge_id)
     if req.response not in model.outputs:

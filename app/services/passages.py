@@ -2,25 +2,30 @@
 
 from __future__ import annotations
 
-import base64
 import hashlib
 import json
-import re
 import uuid
 from collections.abc import Iterator, Sequence
 from datetime import UTC, datetime
 from typing import Any
 
 from fastapi.concurrency import run_in_threadpool
-from sqlalchemy import Select, select
+from sqlalchemy import ColumnElement, Select, select, true
 from sqlalchemy.orm import Session
 
-from app.errors import Conflict, InvalidInput
+from app.errors import Conflict, InvalidInput, NotFound
 from app.evaluation import Evaluation, evaluate
 from app.monitoring.monitor import Batch, MonitoredPassage, Residuals
 from app.orm import PassageRow, utcnow
 from app.runtime import Runtime
-from app.schemas.passages import PassageIn, PassageOut
+from app.schemas.bridges import BridgeOut
+from app.schemas.passages import (
+    ListOrder,
+    PassageIn,
+    PassageOut,
+    decode_cursor,
+    encode_cursor,
+)
 from app.surrogate import Surrogate
 from app.vocab import KNOWN_OUTPUTS, Verdict
 from app.writer import DuplicatePassage
@@ -54,7 +59,8 @@ async def record(rt: Runtime, reqs: Sequence[PassageIn]) -> tuple[list[dict[str,
     """Evaluate and store passages atomically; returns (answers, number replayed).
 
     An item whose ``client_passage_id`` is already stored with the same body gets
-    the stored answer; with a different body the whole call fails.
+    the stored answer; with a different body the whole call fails. The evaluation runs in
+    the thread pool (a 1000-passage batch takes some 100 ms of CPU), never on the event loop.
 
     Raises
     ------
@@ -72,78 +78,99 @@ async def record(rt: Runtime, reqs: Sequence[PassageIn]) -> tuple[list[dict[str,
         raise InvalidInput("passages: client_passage_id repeated inside the batch")
     bridges = [rt.bridge(r.bridge_id) for r in reqs]
     models = [rt.models.get(r.bridge_id) for r in reqs]
-    hashes = [request_hash(r) if r.client_passage_id else "" for r in reqs]
+    hashes: list[str] | None = None
     for _ in range(_MAX_ATTEMPTS):
-        stored = await run_in_threadpool(_stored, rt, keys) if keys else {}
-        answers: list[dict[str, Any] | None] = [None] * len(reqs)
-        for i, req in enumerate(reqs):
-            row = stored.get((req.bridge_id, req.client_passage_id or ""))
-            if row is None:
-                continue
-            if row.request_sha256 != hashes[i]:
-                raise Conflict(
-                    f"client_passage_id {req.client_passage_id!r} was stored with a different body"
-                )
-            answers[i] = row.answer
-        new = [i for i, a in enumerate(answers) if a is None]
-        evals = evaluate(
-            [reqs[i] for i in new],
-            [bridges[i] for i in new],
-            [models[i] for i in new],
-            rt.settings.warning_utilisation,
-            rt.settings.characteristic_quantile,
-            rt.settings.anomaly_z,
+        hashes, answers, rows, batch = await run_in_threadpool(
+            _prepare, rt, reqs, bridges, models, keys, hashes
         )
-        now = utcnow()
-        rows = []
-        monitored: list[tuple[PassageOut, Evaluation, Surrogate]] = []
-        for i, ev in zip(new, evals, strict=True):
-            req, model = reqs[i], models[i]
-            out = PassageOut(
-                id=uuid.uuid4().hex,
-                bridge_id=req.bridge_id,
-                passed_at=(req.passed_at or now).astimezone(UTC),
-                created_at=now,
-                client_passage_id=req.client_passage_id,
-                inputs=ev.inputs,
-                responses=ev.responses,
-                characteristic_quantile=ev.characteristic_quantile,
-                governing_criterion=ev.governing_criterion,
-                max_utilisation=ev.max_utilisation,
-                verdict=ev.verdict,
-                verdict_reason=ev.verdict_reason,
-                in_domain=ev.in_domain,
-                warnings=ev.warnings,
-                anomalies=ev.anomalies,
-                monitored=ev.monitored,
-                model_id=model.model_id,
-                model_version=model.version,
-            )
-            answer = out.model_dump(mode="json")
-            answers[i] = answer
-            if ev.monitored:
-                monitored.append((out, ev, model))
-            rows.append(
-                {
-                    "id": out.id,
-                    "bridge_id": out.bridge_id,
-                    "passed_at": out.passed_at,
-                    "verdict": out.verdict,
-                    "client_passage_id": out.client_passage_id,
-                    "request_sha256": hashes[i],
-                    "answer": answer,
-                    "created_at": now,
-                }
-            )
         if not rows:
-            return [a for a in answers if a is not None], len(reqs)
-        batch = await run_in_threadpool(_monitoring, rt, monitored) if monitored else None
+            return answers, len(reqs)
         try:
             await rt.writer.write(rows, batch)
         except DuplicatePassage:
             continue
-        return [a for a in answers if a is not None], len(reqs) - len(rows)
+        return answers, len(reqs) - len(rows)
     raise Conflict("client_passage_id stored concurrently by another request; retry")
+
+
+def _prepare(
+    rt: Runtime,
+    reqs: Sequence[PassageIn],
+    bridges: list[BridgeOut],
+    models: list[Surrogate],
+    keys: list[tuple[str, str]],
+    hashes: list[str] | None,
+) -> tuple[list[str], list[dict[str, Any]], list[dict[str, Any]], Batch | None]:
+    """Blocking part of :func:`record`: request hashes (computed once), stored replays,
+    evaluation of the new passages, their rows and monitoring batch.
+
+    Returns (hashes, answers in request order, rows to write, monitoring batch or None).
+    """
+    if hashes is None:
+        hashes = [request_hash(r) if r.client_passage_id else "" for r in reqs]
+    stored = _stored(rt, keys)
+    answers: list[dict[str, Any] | None] = [None] * len(reqs)
+    for i, req in enumerate(reqs):
+        row = stored.get((req.bridge_id, req.client_passage_id or ""))
+        if row is None:
+            continue
+        if row.request_sha256 != hashes[i]:
+            raise Conflict(
+                f"client_passage_id {req.client_passage_id!r} was stored with a different body"
+            )
+        answers[i] = row.answer
+    new = [i for i, a in enumerate(answers) if a is None]
+    evals = evaluate(
+        [reqs[i] for i in new],
+        [bridges[i] for i in new],
+        [models[i] for i in new],
+        rt.settings.warning_utilisation,
+        rt.settings.characteristic_quantile,
+        rt.settings.anomaly_z,
+    )
+    now = utcnow()
+    rows = []
+    monitored: list[tuple[PassageOut, Evaluation, Surrogate]] = []
+    for i, ev in zip(new, evals, strict=True):
+        req, model = reqs[i], models[i]
+        out = PassageOut(
+            id=uuid.uuid4().hex,
+            bridge_id=req.bridge_id,
+            passed_at=(req.passed_at or now).astimezone(UTC),
+            created_at=now,
+            client_passage_id=req.client_passage_id,
+            inputs=ev.inputs,
+            responses=ev.responses,
+            characteristic_quantile=ev.characteristic_quantile,
+            governing_criterion=ev.governing_criterion,
+            max_utilisation=ev.max_utilisation,
+            verdict=ev.verdict,
+            verdict_reason=ev.verdict_reason,
+            in_domain=ev.in_domain,
+            warnings=ev.warnings,
+            anomalies=ev.anomalies,
+            monitored=ev.monitored,
+            model_id=model.model_id,
+            model_version=model.version,
+        )
+        answer = out.model_dump(mode="json")
+        answers[i] = answer
+        if ev.monitored:
+            monitored.append((out, ev, model))
+        rows.append(
+            {
+                "id": out.id,
+                "bridge_id": out.bridge_id,
+                "passed_at": out.passed_at,
+                "verdict": out.verdict,
+                "client_passage_id": out.client_passage_id,
+                "request_sha256": hashes[i],
+                "answer": answer,
+                "created_at": now,
+            }
+        )
+    batch = _monitoring(rt, monitored) if monitored else None
+    return hashes, [a for a in answers if a is not None], rows, batch
 
 
 def _monitoring(rt: Runtime, passages: list[tuple[PassageOut, Evaluation, Surrogate]]) -> Batch:
@@ -165,33 +192,11 @@ def _monitoring(rt: Runtime, passages: list[tuple[PassageOut, Evaluation, Surrog
     return batch
 
 
-#: Largest row number a cursor may carry (SQLite INTEGER is a signed 64-bit int).
-MAX_CURSOR_SEQ = 2**63 - 1
-_CURSOR = re.compile(r"s(0|[1-9][0-9]{0,18})")
-
-
-def encode_cursor(seq: int) -> str:
-    """Opaque cursor for the row after ``seq``."""
-    return base64.urlsafe_b64encode(f"s{seq}".encode()).decode().rstrip("=")
-
-
-def decode_cursor(cursor: str) -> int:
-    """Inverse of :func:`encode_cursor`.
-
-    Raises
-    ------
-    InvalidInput
-        Not a cursor this service issued: not ``s<seq>`` in base64, or ``seq`` not an
-        ASCII decimal in [0, 2**63 - 1] (larger ones overflow SQLite's integer).
-    """
-    try:
-        raw = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4)).decode("ascii")
-    except (ValueError, UnicodeDecodeError):
-        raw = ""
-    match = _CURSOR.fullmatch(raw)
-    if match is None or int(match[1]) > MAX_CURSOR_SEQ:
-        raise InvalidInput("cursor: not a cursor issued by this service")
-    return int(match[1])
+def _after(order: ListOrder, seq: int | None) -> ColumnElement[bool]:
+    """Rows after ``seq`` in the listing order (all rows when ``seq`` is None)."""
+    if seq is None:
+        return true()
+    return PassageRow.seq > seq if order == "asc" else PassageRow.seq < seq
 
 
 def _query(
@@ -199,13 +204,16 @@ def _query(
     since: datetime | None,
     until: datetime | None,
     verdict: Verdict | None,
-    after: int,
+    order: ListOrder,
 ) -> Select[PassageRow]:
     if since is not None and until is not None and since > until:
-        raise InvalidInput("since: must not be later than until")
+        raise InvalidInput("query.since: must not be later than until",
+                           {"query.since": "query.since: must not be later than until"})
     since = since.astimezone(UTC) if since is not None else None
     until = until.astimezone(UTC) if until is not None else None
-    stmt = select(PassageRow).where(PassageRow.seq > after).order_by(PassageRow.seq)
+    stmt = select(PassageRow).order_by(
+        PassageRow.seq if order == "asc" else PassageRow.seq.desc()
+    )
     if bridge_id is not None:
         stmt = stmt.where(PassageRow.bridge_id == bridge_id)
     if since is not None:
@@ -225,13 +233,32 @@ def page(
     verdict: Verdict | None,
     cursor: str | None,
     limit: int,
+    order: ListOrder = "asc",
 ) -> tuple[list[dict[str, Any]], str | None]:
-    """One page of stored answers, oldest first, and the cursor of the next page."""
-    after = decode_cursor(cursor) if cursor else 0
-    rows = list(session.scalars(_query(bridge_id, since, until, verdict, after).limit(limit + 1)))
+    """One page of stored answers in ``order`` (of storage), and the cursor of the next page.
+
+    ``cursor`` must have passed :data:`app.schemas.passages.Cursor`.
+    """
+    after = _after(order, decode_cursor(cursor) if cursor else None)
+    stmt = _query(bridge_id, since, until, verdict, order).where(after)
+    rows = list(session.scalars(stmt.limit(limit + 1)))
     more = len(rows) > limit
     rows = rows[:limit]
     return [r.answer for r in rows], (encode_cursor(rows[-1].seq) if more and rows else None)
+
+
+def get(session: Session, passage_id: str) -> dict[str, Any]:
+    """The stored answer of one passage.
+
+    Raises
+    ------
+    NotFound
+        No passage has this id.
+    """
+    answer = session.scalar(select(PassageRow.answer).where(PassageRow.id == passage_id))
+    if answer is None:
+        raise NotFound(f"passage {passage_id!r} not found")
+    return answer
 
 
 CSV_COLUMNS = (
@@ -274,22 +301,24 @@ def _is_number(text: str) -> bool:
 
 def csv_lines(
     rt: Runtime, bridge_id: str | None, since: datetime | None, until: datetime | None,
-    verdict: Verdict | None, cursor: str | None,
+    verdict: Verdict | None, cursor: str | None, order: ListOrder = "asc",
 ) -> Iterator[str]:
-    """Every matching passage as CSV lines (header first), read in pages of 1000.
+    """Every matching passage as CSV lines (header first) in ``order``, read in pages of 1000.
 
     Arguments are checked before the first line is produced (errors are 4xx, not a
-    broken stream).
+    broken stream); ``cursor`` must have passed :data:`app.schemas.passages.Cursor`.
     """
-    after = decode_cursor(cursor) if cursor else 0
-    return _csv_rows(rt, _query(bridge_id, since, until, verdict, after), after)
+    after = decode_cursor(cursor) if cursor else None
+    return _csv_rows(rt, _query(bridge_id, since, until, verdict, order), order, after)
 
 
-def _csv_rows(rt: Runtime, stmt: Select[PassageRow], after: int) -> Iterator[str]:
+def _csv_rows(
+    rt: Runtime, stmt: Select[PassageRow], order: ListOrder, after: int | None
+) -> Iterator[str]:
     yield ",".join(CSV_COLUMNS) + "\r\n"
     while True:
         with rt.sessions() as session:
-            rows = list(session.scalars(stmt.where(PassageRow.seq > after).limit(1000)))
+            rows = list(session.scalars(stmt.where(_after(order, after)).limit(1000)))
         if not rows:
             return
         for row in rows:

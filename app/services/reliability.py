@@ -283,8 +283,8 @@ def compute_reliability(rt: Runtime, req: ReliabilityIn) -> ReliabilityOut:
     start = time.perf_counter()
     cap = rt.settings.max_exceedance_samples
     if req.max_evaluations > cap:
-        raise InvalidInput(f"max_evaluations: {req.max_evaluations} above the allowed "
-                           f"maximum {cap}")
+        message = f"max_evaluations: {req.max_evaluations} above the allowed maximum {cap}"
+        raise InvalidInput(message, {"max_evaluations": message})
     if req.passages_per_year is not None and not req.include_irregularity_scatter:
         raise InvalidInput("passages_per_year: the period probability needs "
                            "include_irregularity_scatter = true")
@@ -404,8 +404,9 @@ def compute_sensitivity(rt: Runtime, req: SensitivityIn) -> SensitivityOut:
     rows = req.n_samples * (inputs.dim + 2)
     cap = rt.settings.max_exceedance_samples
     if rows > cap:
-        raise InvalidInput(f"n_samples: {req.n_samples} x (variables + 2) = {rows} surrogate "
-                           f"evaluations, above the allowed maximum {cap}")
+        message = (f"n_samples: {req.n_samples} x (variables + 2) = {rows} surrogate "
+                   f"evaluations, above the allowed maximum {cap}")
+        raise InvalidInput(message, {"n_samples": message})
     g = SurrogateLimitState(model, inputs, model.outputs.index(req.response), 1.0)
     result = sobol_indices(lambda u: np.exp(g.log_response(u)), inputs.dim, req.n_samples,
                            np.random.default_rng(req.seed), n_bootstrap=req.n_bootstrap)

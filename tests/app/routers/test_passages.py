@@ -17,6 +17,7 @@ from app.services.passages import encode_cursor
 from app.settings import Settings
 from app.surrogate import Surrogate
 from tests.app.conftest import ADMIN
+from tests.app.problems import error_of
 
 BODY = {"bridge_id": "paper-23m", "speed_kmh": 300.0, "passed_at": "2026-12-13T08:00:00Z"}
 #: The paper point of BODY as the surrogate sees it (E, damping from the bridge, mid mass).
@@ -158,7 +159,7 @@ def test_out_of_domain_is_unknown_and_strict_refuses(
     assert all(math.isfinite(r["utilisation"]) for r in body["responses"])
     resp = client.post("/v1/passages", json={**outside, "strict": True})
     assert resp.status_code == 422
-    assert resp.json() == {"error": "out_of_domain", "detail": warning}
+    assert error_of(resp) == ("out_of_domain", warning)
 
 
 def test_unknown_verdict_is_listed_filtered_and_exported(client: TestClient) -> None:
@@ -211,7 +212,7 @@ def test_integers_are_accepted_for_numbers(client: TestClient) -> None:
 def test_unknown_bridge_is_404(client: TestClient) -> None:
     resp = client.post("/v1/passages", json={**BODY, "bridge_id": "nowhere"})
     assert resp.status_code == 404
-    assert resp.json() == {"error": "not_found", "detail": "bridge 'nowhere' not found"}
+    assert error_of(resp) == ("not_found", "bridge 'nowhere' not found")
 
 
 def test_idempotent_retry_and_conflict(client: TestClient) -> None:
@@ -267,7 +268,8 @@ def test_list_filters_and_cursor_pagination(client: TestClient) -> None:
     assert failed["next_cursor"] is None
     bad = client.get("/v1/passages", params={"cursor": "garbage!"})
     assert bad.status_code == 422
-    assert bad.json()["detail"] == "cursor: not a cursor issued by this service"
+    assert bad.json()["detail"] == "query.cursor: not a cursor issued by this service"
+    assert [f["field"] for f in bad.json()["fields"]] == ["query.cursor"]
 
 
 def test_csv_export(client: TestClient) -> None:
@@ -337,7 +339,8 @@ def test_cursor_out_of_range_is_422_before_streaming(client: TestClient, cursor:
     for fmt in ("json", "csv"):
         resp = client.get("/v1/passages", params={"cursor": cursor, "format": fmt})
         assert resp.status_code == 422, resp.text
-        assert resp.json()["detail"] == "cursor: not a cursor issued by this service"
+        assert resp.json()["detail"] == "query.cursor: not a cursor issued by this service"
+        assert [f["field"] for f in resp.json()["fields"]] == ["query.cursor"]
 
 
 def test_largest_valid_cursor_gives_an_empty_page(client: TestClient) -> None:
