@@ -1,20 +1,22 @@
-"""ASGI middleware capping request body size (413 in the common error shape)."""
+"""ASGI middleware capping request body size (413 problem), by Content-Length or streamed."""
 
 from __future__ import annotations
 
-import json
-
+from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from app.errors import error_body
+from app.errors import send_problem
 
 
 class BodySizeLimit:
-    """Refuse bodies above ``max_bytes`` by Content-Length or while streaming."""
+    """Refuse bodies above ``max_bytes`` by Content-Length or while streaming (chunked)."""
 
     def __init__(self, app: ASGIApp, max_bytes: int) -> None:
         self.app = app
         self.max_bytes = max_bytes
+
+    def _detail(self) -> str:
+        return f"request body above the allowed {self.max_bytes} bytes"
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -22,10 +24,10 @@ class BodySizeLimit:
             return
         for name, value in scope["headers"]:
             if name == b"content-length" and (not value.isdigit() or int(value) > self.max_bytes):
-                await self._reject(send)
+                await send_problem(send, scope, 413, "payload_too_large", self._detail(),
+                                   [(b"connection", b"close")])
                 return
         seen = 0
-        started = False
 
         async def counting_receive() -> Message:
             nonlocal seen
@@ -33,38 +35,16 @@ class BodySizeLimit:
             if message["type"] == "http.request":
                 seen += len(message.get("body", b""))
                 if seen > self.max_bytes:
-                    raise _TooLarge
+                    raise BodyTooLarge(self._detail())
             return message
 
-        async def tracking_send(message: Message) -> None:
-            nonlocal started
-            started = started or message["type"] == "http.response.start"
-            await send(message)
-
-        try:
-            await self.app(scope, counting_receive, tracking_send)
-        except _TooLarge:
-            if not started:
-                await self._reject(send)
-
-    async def _reject(self, send: Send) -> None:
-        body = json.dumps(
-            error_body(
-                "payload_too_large", f"request body above the allowed {self.max_bytes} bytes"
-            )
-        ).encode()
-        await send(
-            {
-                "type": "http.response.start",
-                "status": 413,
-                "headers": [
-                    (b"content-type", b"application/json"),
-                    (b"content-length", str(len(body)).encode()),
-                ],
-            }
-        )
-        await send({"type": "http.response.body", "body": body})
+        await self.app(scope, counting_receive, send)
 
 
-class _TooLarge(Exception):
-    """Raised inside ``receive`` when the streamed body passes the cap."""
+class BodyTooLarge(HTTPException):
+    """Raised inside ``receive`` when a streamed body passes the cap: an HTTP exception, so
+    FastAPI's body parsing passes it on (it turns any other exception into a 400) and the
+    app's handler answers 413, closing the connection (the rest of the body is unread)."""
+
+    def __init__(self, detail: str) -> None:
+        super().__init__(413, detail, headers={"Connection": "close"})

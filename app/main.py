@@ -7,13 +7,13 @@ import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
-from fastapi import FastAPI
+from fastapi import Depends, FastAPI
 
 from app import __doc__ as app_doc
 from app.db import make_engine, make_sessionmaker, migrate, startup_lock
 from app.deps import ReadScope
 from app.docs_ui import install_docs
-from app.errors import install_error_handlers
+from app.errors import UnhandledErrors, install_error_handlers
 from app.follower import follow
 from app.jobs import JobRunner
 from app.limits_middleware import BodySizeLimit
@@ -23,6 +23,7 @@ from app.metrics import router as metrics_router
 from app.monitoring.cusum import CusumParams
 from app.monitoring.monitor import Monitor
 from app.observability import RequestContext
+from app.query_params import refuse_unknown_query_parameters
 from app.revision import current
 from app.routers import (
     admin,
@@ -36,6 +37,7 @@ from app.routers import (
     reliability,
 )
 from app.runtime import Runtime
+from app.schemas.common import document_problems
 from app.services import bridges as bridge_service
 from app.services import models as model_service
 from app.services import retrain as retrain_service
@@ -120,19 +122,26 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         + " Predicts train-bridge responses with ONNX surrogates, checks code limits, "
         "logs every passage durably, answers Monte-Carlo exceedance queries and reliability "
         "analyses (FORM/SORM, importance sampling, subset simulation, EN 1990 targets). "
-        'SI units, the unit in each field name. Errors: {"error", "detail"}.',
+        "SI units, the unit in each field name. Errors are RFC 9457 problems "
+        '(application/problem+json): {"type", "title", "status", "detail", "instance", '
+        '"error"} plus "fields" [{"field", "message"}] for invalid input; "error" is the '
+        "machine code, type https://bridgesafe.example/problems/<error>. Unknown query "
+        "parameters are refused (422).",
         lifespan=lifespan,
+        dependencies=[Depends(refuse_unknown_query_parameters)],
         docs_url=None,  # served by app.docs_ui with local assets
         redoc_url=None,
     )
     app.state.settings = settings
     app.state.metrics = AppMetrics()
     install_error_handlers(app)
+    document_problems(app)
     install_docs(app)
     for module in (health, bridges, models, passages, monitoring, exceedance, reliability, admin,
                    keys):
         app.include_router(module.router)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(UnhandledErrors)  # a 500 problem, the connection kept usable
     app.include_router(metrics_router, dependencies=[ReadScope])
     app.add_middleware(RequestMetrics, metrics=app.state.metrics)
     app.add_middleware(RequestContext)  # outermost: ids and logs every answer, 413s too

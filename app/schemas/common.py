@@ -6,16 +6,20 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Annotated, Any
 
+from fastapi import FastAPI
 from pydantic import (
     AfterValidator,
     AwareDatetime,
     BaseModel,
     ConfigDict,
+    Field,
     GetCoreSchemaHandler,
     GetJsonSchemaHandler,
 )
 from pydantic.json_schema import JsonSchemaValue
 from pydantic_core import PydanticCustomError, core_schema
+
+from app.errors import PROBLEM_MEDIA_TYPE
 
 
 class StrictModel(BaseModel):
@@ -110,26 +114,67 @@ class ErrorField(BaseModel):
     message: str
 
 
-class ErrorBody(BaseModel):
-    """The body of every non-2xx answer."""
+class Problem(BaseModel):
+    """RFC 9457 problem details: the body of every non-2xx answer (application/problem+json)."""
 
-    error: str
-    detail: str
-    fields: list[ErrorField] | None = None
+    type: str = Field(description="The problem type: https://bridgesafe.example/problems/ "
+                      "followed by `error` (an identifier, not a page)")
+    title: str = Field(description="Short summary of the problem type")
+    status: int = Field(ge=400, le=599, description="The HTTP status code")
+    detail: str = Field(description="What went wrong in this request (field and allowed "
+                        "range named)")
+    instance: str = Field(description="The request path")
+    error: str = Field(description="Machine-readable code, e.g. `not_found`, "
+                       "`validation_error`, `out_of_domain`")
+    fields: list[ErrorField] | None = Field(
+        default=None, description="Validation problems: each invalid field and its message")
+    request_id: str | None = Field(default=None, description="The request's X-Request-ID")
 
 
-#: ``responses=`` entry for routes, so /docs shows the error shape.
-ERROR_RESPONSES: dict[int | str, dict[str, object]] = {
-    code: {"model": ErrorBody, "description": text}
-    for code, text in {
-        401: "Missing or wrong X-API-Key",
-        404: "Unknown resource",
-        409: "Conflict with stored state",
-        413: "Request body too large",
-        422: "Invalid input (field and allowed range named)",
-        503: "Not ready or admin disabled",
-    }.items()
+_PROBLEM_REF = {"$ref": "#/components/schemas/Problem"}
+_ERROR_TEXT = {
+    401: "Missing, wrong or revoked X-API-Key",
+    403: "The API key lacks the scope this route needs",
+    404: "Unknown resource",
+    409: "Conflict with the stored state",
+    413: "Request body too large",
+    422: "Invalid input (field and allowed range named), unknown query parameter included",
+    500: "Unexpected server error (logged)",
+    503: "Not ready or admin disabled",
 }
+
+
+def error_responses(*codes: int) -> dict[int | str, dict[str, Any]]:
+    """``responses=`` of a route: the problems it can answer, ``codes`` plus 422 (every route
+    refuses an unknown query parameter) and 500, as ``application/problem+json``."""
+    return {
+        code: {"description": _ERROR_TEXT[code],
+               "content": {PROBLEM_MEDIA_TYPE: {"schema": _PROBLEM_REF}}}
+        for code in sorted({*codes, 422, 500})
+    }
+
+
+#: Every problem a route of the first API version could give; routes now list their own with
+#: :func:`error_responses`.
+ERROR_RESPONSES = error_responses(401, 403, 404, 409, 413, 503)
+
+
+def document_problems(app: FastAPI) -> None:
+    """Add :class:`Problem` (and :class:`ErrorField`) to the app's OpenAPI components, where
+    :func:`error_responses` refers to it."""
+    build = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is not None:
+            return app.openapi_schema
+        spec = build()  # cached by FastAPI as app.openapi_schema, completed here once
+        schema = Problem.model_json_schema(ref_template="#/components/schemas/{model}")
+        components = spec.setdefault("components", {}).setdefault("schemas", {})
+        components.update(schema.pop("$defs", {}))
+        components["Problem"] = schema
+        return spec
+
+    app.openapi = openapi  # type: ignore[method-assign]
 
 
 def _as_utc(value: datetime) -> datetime:

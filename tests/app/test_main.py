@@ -26,7 +26,9 @@ def test_ready_is_503_without_a_model(make_settings: Callable[..., Settings], tm
     with TestClient(create_app(make_settings(models_dir=empty))) as c:
         resp = c.get("/health/ready")
     assert resp.status_code == 503
-    assert resp.json() == {"error": "unavailable", "detail": "no model loaded"}
+    body = resp.json()
+    assert (body["error"], body["detail"], body["status"]) == ("unavailable", "no model loaded",
+                                                                503)
 
 
 def test_openapi_has_an_example_for_every_post_body(client: TestClient) -> None:
@@ -47,7 +49,10 @@ def test_openapi_has_an_example_for_every_post_body(client: TestClient) -> None:
 def test_unknown_route_uses_error_shape(client: TestClient) -> None:
     resp = client.get("/v1/nothing")
     assert resp.status_code == 404
-    assert resp.json() == {"error": "not_found", "detail": "Not Found"}
+    assert resp.headers["content-type"] == "application/problem+json"
+    body = resp.json()
+    assert (body["error"], body["detail"], body["instance"]) == ("not_found", "Not Found",
+                                                                  "/v1/nothing")
 
 
 def test_body_too_large_is_413(make_settings: Callable[..., Settings]) -> None:

@@ -87,11 +87,11 @@ def test_request_is_checked_before_any_job_is_created(
         assert above.json()["detail"] == bad["n_samples"][1]
         unknown = c.post("/admin/retrain", json={"bridge_id": "nowhere"}, headers=ADMIN)
         assert unknown.status_code == 422
-        assert unknown.json() == {
+        assert unknown.json().items() >= {
             "error": "validation_error",
             "detail": "bridge_id: bridge 'nowhere' not found",
             "fields": [{"field": "bridge_id", "message": "bridge_id: bridge 'nowhere' not found"}],
-        }
+        }.items()
         schema = c.get("/openapi.json").json()["components"]["schemas"]["RetrainIn"]
         n_samples = schema["properties"]["n_samples"]
         assert (n_samples["minimum"], n_samples["maximum"]) == (

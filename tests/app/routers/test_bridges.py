@@ -13,6 +13,7 @@ from app.limits import LIMIT_BOUNDS, limit_basis_for
 from app.schemas.bridges import BridgeOut
 from app.services.bridges import simcore_bridge_config
 from tests.app.conftest import ADMIN
+from tests.app.problems import error_of
 
 NEW = {"id": "girder-24m", "name": "24 m", "span_m": 24.0, "elastic_modulus_pa": 3.4e10,
        "damping_ratio": 0.02}
@@ -60,13 +61,12 @@ def test_create_and_conflict(client: TestClient) -> None:
     assert {k: resp.json()[k] for k in SECTION} == SECTION
     again = client.post("/v1/bridges", json=new, headers=ADMIN)
     assert again.status_code == 409
-    assert again.json() == {"error": "conflict", "detail": "bridge 'girder-24m' already exists"}
+    assert error_of(again) == ("conflict", "bridge 'girder-24m' already exists")
     ids = [b["id"] for b in client.get("/v1/bridges").json()]
     assert ids == ["girder-24m", "paper-23m"]
     resp = client.post("/v1/passages", json={"bridge_id": "girder-24m", "speed_kmh": 300})
     assert resp.status_code == 409
-    assert resp.json() == {"error": "no_active_model",
-                           "detail": "bridge 'girder-24m' has no active model loaded"}
+    assert error_of(resp) == ("no_active_model", "bridge 'girder-24m' has no active model loaded")
 
 
 def test_create_with_the_full_section_and_simcore_config(client: TestClient) -> None:
@@ -305,7 +305,7 @@ def test_std_not_below_half_the_mean_is_422(
     resp = client.patch("/v1/bridges/paper-23m", json={mean_name: mean, field: std},
                         headers=ADMIN)
     assert resp.status_code == 422
-    assert resp.json() == {"error": "validation_error", "detail": message}
+    assert error_of(resp) == ("validation_error", message)
     bridge = client.get("/v1/bridges/paper-23m").json()
     assert (bridge["elastic_modulus_pa"], bridge["damping_ratio"]) == (3.45e10, 0.02), (
         "a refused update changes nothing")

@@ -11,6 +11,7 @@ from fastapi.testclient import TestClient
 from scipy import stats
 
 from app.surrogate import Surrogate
+from tests.app.problems import error_of
 
 BASE = {"bridge_id": "paper-23m", "n_samples": 20_000, "seed": 1}
 
@@ -71,8 +72,8 @@ def test_samples_outside_training_range_are_reported(client: TestClient) -> None
 def test_caps_and_bad_distributions(client: TestClient) -> None:
     resp = client.post("/v1/exceedance", json={**BASE, "n_samples": 3_000_000})
     assert resp.status_code == 422
-    assert resp.json() == {"error": "validation_error",
-                           "detail": "n_samples: 3000000 above the allowed maximum 2000000"}
+    assert error_of(resp) == (
+        "validation_error", "n_samples: 3000000 above the allowed maximum 2000000")
     bad = {"speed_kmh": {"distribution": "uniform", "low": 300, "high": 200}}
     resp = client.post("/v1/exceedance", json={**BASE, "variables": bad})
     assert resp.status_code == 422

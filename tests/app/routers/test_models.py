@@ -11,6 +11,7 @@ from app.main import create_app
 from app.settings import Settings
 from tests.app.conftest import ADMIN
 from tests.app.modelfactory import build_model
+from tests.app.problems import error_of
 
 
 def test_list_and_get(client: TestClient) -> None:
@@ -55,11 +56,9 @@ def test_failed_or_missing_gate_is_never_auto_activated(
         assert body["model_version"] == "1", "the newest version with a passed gate serves"
         resp = c.post("/v1/bridges/paper-23m/models/2/activate", headers=ADMIN)
         assert resp.status_code == 409
-        assert resp.json() == {
-            "error": "conflict",
-            "detail": "model paper-23m/2 was not activated: its activation gate failed "
-                      "(validation set has 12 passages, needs at least 40)",
-        }
+        assert error_of(resp) == (
+            "conflict", "model paper-23m/2 was not activated: its activation gate failed "
+                        "(validation set has 12 passages, needs at least 40)")
         resp = c.post("/v1/bridges/paper-23m/models/10/activate", headers=ADMIN)
         assert resp.status_code == 409
         assert resp.json()["detail"] == (
@@ -109,7 +108,7 @@ def test_tampered_model_is_refused_at_activation_and_load(
 def test_activation_needs_admin(client: TestClient) -> None:
     resp = client.post("/v1/bridges/paper-23m/models/1/activate")
     assert resp.status_code == 401
-    assert resp.json() == {"error": "unauthorized", "detail": "missing or wrong X-API-Key"}
+    assert error_of(resp) == ("unauthorized", "missing or wrong X-API-Key")
     resp = client.post("/v1/bridges/paper-23m/models/1/activate", headers={"X-API-Key": "no"})
     assert resp.status_code == 401
 
@@ -118,5 +117,4 @@ def test_admin_disabled_without_key(make_settings: Callable[..., Settings]) -> N
     with TestClient(create_app(make_settings(admin_api_key=None))) as c:
         resp = c.post("/v1/bridges/paper-23m/models/1/activate", headers=ADMIN)
     assert resp.status_code == 503
-    assert resp.json() == {"error": "admin_disabled",
-                           "detail": "admin disabled: no ADMIN_API_KEY configured"}
+    assert error_of(resp) == ("admin_disabled", "admin disabled: no ADMIN_API_KEY configured")
