@@ -7,7 +7,7 @@ import hmac
 from collections.abc import Iterator
 from typing import Annotated, Any, NoReturn
 
-from fastapi import Depends, Request, Security
+from fastapi import Depends, FastAPI, Request, Security
 from fastapi.concurrency import run_in_threadpool
 from fastapi.security import APIKeyHeader
 from sqlalchemy.orm import Session
@@ -17,6 +17,7 @@ from app.runtime import Runtime
 from app.schemas.keys import Scope
 from app.services import keys as key_service
 from app.services.keys import ANONYMOUS, BOOTSTRAP_ADMIN, Principal
+from app.settings import Settings
 
 
 def get_runtime(request: Request) -> Runtime:
@@ -114,6 +115,28 @@ class ScopeGuard:
 def require_scope(scope: Scope) -> Any:
     """``Security`` dependency on ``scope``; OpenAPI lists ``{"ApiKey": [scope]}``."""
     return Security(ScopeGuard(scope), scopes=[scope])
+
+
+def document_open_access(app: FastAPI, settings: Settings) -> None:
+    """In open mode (``REQUIRE_API_KEYS`` false) list an empty requirement beside the key on
+    every ``ingest`` and ``read`` operation of the OpenAPI document: the key is optional there."""
+    if settings.require_api_keys:
+        return
+    build = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        spec = build()
+        for item in spec.get("paths", {}).values():
+            for operation in item.values():
+                security = operation.get("security") if isinstance(operation, dict) else None
+                if security and {} not in security and all(
+                    "admin" not in scopes for requirement in security
+                    for scopes in requirement.values()
+                ):
+                    security.append({})
+        return spec
+
+    app.openapi = openapi  # type: ignore[method-assign]
 
 
 #: Route dependencies, e.g. ``@router.get(..., dependencies=[ReadScope])``.

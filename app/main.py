@@ -11,7 +11,7 @@ from fastapi import Depends, FastAPI
 
 from app import __doc__ as app_doc
 from app.db import make_engine, make_sessionmaker, migrate, startup_lock
-from app.deps import ReadScope
+from app.deps import ReadScope, document_open_access
 from app.docs_ui import install_docs
 from app.errors import UnhandledErrors, install_error_handlers
 from app.follower import follow
@@ -136,6 +136,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.metrics = AppMetrics()
     install_error_handlers(app)
     document_problems(app)
+    document_open_access(app, settings)
     install_docs(app)
     for module in (health, bridges, models, passages, monitoring, exceedance, reliability, admin,
                    keys):

@@ -84,8 +84,14 @@ def test_stored_admin_key_works_without_the_bootstrap_key(
         assert c.get("/v1/admin/keys", headers=ADMIN).status_code == 401
 
 
-def test_openapi_declares_the_key_scheme_and_each_route_scope(client: TestClient) -> None:
-    spec = client.get("/openapi.json").json()
+@pytest.mark.parametrize("required", [False, True])
+def test_openapi_declares_the_key_scheme_and_each_route_scope(
+    make_settings: Callable[..., Settings], required: bool
+) -> None:
+    """The key is optional (an empty requirement beside it) on ingest and read operations in
+    open mode: schemathesis' ignored_auth check holds the service to what the document says."""
+    with TestClient(create_app(make_settings(require_api_keys=required))) as c:
+        spec = c.get("/openapi.json").json()
     assert spec["components"]["securitySchemes"]["ApiKey"] == {
         "type": "apiKey", "in": "header", "name": "X-API-Key",
         "description": spec["components"]["securitySchemes"]["ApiKey"]["description"],
@@ -101,11 +107,12 @@ def test_openapi_declares_the_key_scheme_and_each_route_scope(client: TestClient
         ("POST", "/v1/admin/keys"): "admin", ("DELETE", "/v1/admin/keys/{key_id}"): "admin",
     }
     for route, scope in expected.items():
-        assert ops[route]["security"] == [{"ApiKey": [scope]}], route
+        optional = [{}] if scope != "admin" and not required else []
+        assert ops[route]["security"] == [{"ApiKey": [scope]}, *optional], route
     for (method, path), op in ops.items():
         headers = [p["name"].lower() for p in op.get("parameters", []) if p["in"] == "header"]
         assert "x-api-key" not in headers, (method, path)
         if path.startswith("/health"):
             assert "security" not in op
         else:
-            assert len(op["security"]) == 1, (method, path)
+            assert op["security"][0].keys() == {"ApiKey"}, (method, path)
