@@ -14,8 +14,8 @@ service passes) and runs in the spawned worker process, so simcore is imported l
   ``GateRejected`` (40 passages cannot earn activation) and writes nothing;
 - :func:`retrain_cheap` is ``simcore.pipeline.retrain`` itself with cheap passages (a
   moving-force 2-car train, dt 2 ms, 4 modes) on one core, or on a Dask cluster;
-- :func:`retrain_long` is that retrain on 10 000 passages with a pool of 2 processes: minutes
-  of a real campaign, for tests that stop or kill the service while it runs;
+- :func:`retrain_long` runs a real campaign of 10 000 cheap passages on a pool of 2 processes
+  (minutes), for tests that stop or kill the service while it runs;
 - :func:`retrain_dies` starts a process pool, then exits with ``os._exit(3)`` (the pool
   worker keeps the result pipe open); :func:`retrain_killed` kills itself with SIGKILL.
 """
@@ -151,12 +151,16 @@ def retrain_cheap(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: 
 def retrain_long(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: int, seed: int,
                  models_dir: Path, version: str, progress: Progress = None,
                  active_model_dir: Path | None = None) -> Path:
-    """A real campaign of 10 000 cheap passages on 2 pool processes (minutes)."""
-    from simcore.pipeline import retrain
+    """The campaign of a retrain (simcore's ``run_campaign``, 2 pool processes) on 10 000
+    cheap passages: minutes; imports no more than the campaign needs."""
+    from simcore.montecarlo.campaign import run_campaign
+    from simcore.montecarlo.plans import PlanSpec
 
-    return retrain(bridge_id, bridge, plan, 10_000, seed, models_dir, version,
-                   progress=progress, workers=2, active_model_dir=active_model_dir,
-                   base_config=CHEAP_BASE)
+    base = {**CHEAP_BASE, "bridge": bridge}
+    work = Path(models_dir) / bridge_id / ".campaigns" / f"long-{version}"
+    run_campaign(PlanSpec(plan, 10_000, seed), base, work / "campaign.csv", workers=2,
+                 progress_bar=False, progress=progress)
+    raise AssertionError("a 10 000-passage campaign is meant to be stopped before its end")
 
 
 def retrain_dies(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: int, seed: int,
