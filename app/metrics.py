@@ -15,6 +15,7 @@ the live workers).
 
 from __future__ import annotations
 
+import logging
 import os
 import time
 from collections.abc import Iterator
@@ -33,11 +34,13 @@ from prometheus_client import (
 from prometheus_client.core import GaugeMetricFamily
 from prometheus_client.registry import Collector
 from sqlalchemy import Engine, func, select
+from sqlalchemy.exc import SQLAlchemyError
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.orm import BridgeRow, JobRow
 from app.vocab import JobStatus
 
+log = logging.getLogger(__name__)
 PREFIX = "bridgesafe"
 #: Request latency buckets, seconds (a probe takes ~1 ms, a 1000-passage batch ~1 s).
 LATENCY_BUCKETS_S = (0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0,
@@ -55,7 +58,8 @@ def multiprocess_dir() -> str | None:
 
 
 class DatabaseCollector(Collector):
-    """Active model version per bridge and retrain jobs per state, read at scrape time."""
+    """Active model version per bridge and retrain jobs per state, read at scrape time
+    (``bridgesafe_database_up`` 0 and neither of them when the database cannot be read)."""
 
     def __init__(self) -> None:
         self.engine: Engine | None = None
@@ -63,13 +67,23 @@ class DatabaseCollector(Collector):
     def collect(self) -> Iterator[GaugeMetricFamily]:
         if self.engine is None:  # before the lifespan opened the database
             return
-        with self.engine.connect() as conn:
-            active = conn.execute(
-                select(BridgeRow.id, BridgeRow.active_model_version).order_by(BridgeRow.id)
-            ).all()
-            jobs = dict(conn.execute(
-                select(JobRow.status, func.count()).group_by(JobRow.status)
-            ).all())
+        up = GaugeMetricFamily(f"{PREFIX}_database_up",
+                               "1 when the scrape could read the database, else 0.")
+        try:
+            with self.engine.connect() as conn:
+                active = conn.execute(
+                    select(BridgeRow.id, BridgeRow.active_model_version).order_by(BridgeRow.id)
+                ).all()
+                jobs = dict(conn.execute(
+                    select(JobRow.status, func.count()).group_by(JobRow.status)
+                ).all())
+        except SQLAlchemyError as exc:
+            log.warning("metrics: database not readable (%s)", type(exc).__name__)
+            up.add_metric([], 0.0)
+            yield up
+            return
+        up.add_metric([], 1.0)
+        yield up
         info = GaugeMetricFamily(
             f"{PREFIX}_active_model_info", "Active model version of a bridge (value 1).",
             labels=["bridge", "version"],

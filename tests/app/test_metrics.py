@@ -10,6 +10,7 @@ from pathlib import Path
 
 from fastapi.testclient import TestClient
 from prometheus_client.parser import text_string_to_metric_families
+from sqlalchemy import create_engine
 
 from app.main import create_app
 from app.orm import JobRow
@@ -58,6 +59,7 @@ def test_metrics_after_real_requests(client: TestClient) -> None:
     assert 1 <= _value(commits, outcome="ok") <= 3
     assert got["bridgesafe_writer_queue_depth"] == [({}, 0.0)]
 
+    assert got["bridgesafe_database_up"] == [({}, 1.0)]
     assert got["bridgesafe_active_model_info"] == [({"bridge": "paper-23m", "version": "1"}, 1.0)]
     jobs = dict((lab["state"], v) for lab, v in got["bridgesafe_retrain_jobs"])
     assert jobs == {s: 0.0 for s in
@@ -73,6 +75,15 @@ def test_job_states_are_read_from_the_database_at_scrape_time(client: TestClient
         session.commit()
     jobs = dict((lab["state"], v) for lab, v in _samples(client)["bridgesafe_retrain_jobs"])
     assert jobs["failed"] == 2 and jobs["succeeded"] == 1 and jobs["running"] == 0
+
+
+def test_scrape_answers_when_the_database_cannot_be_read(client: TestClient,
+                                                         tmp_path: Path) -> None:
+    unreachable = create_engine(f"sqlite:///{tmp_path / 'no' / 'such' / 'dir' / 'x.db'}")
+    client.app.state.metrics.database.engine = unreachable  # type: ignore[attr-defined]
+    got = _samples(client)
+    assert got["bridgesafe_database_up"] == [({}, 0.0)]
+    assert "bridgesafe_retrain_jobs" not in got and "bridgesafe_active_model_info" not in got
 
 
 def test_every_app_has_its_own_registry(make_settings: Callable[..., Settings]) -> None:
