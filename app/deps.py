@@ -76,7 +76,7 @@ class ScopeGuard:
         self.scope = scope
 
     async def __call__(
-        self, request: Request, rt: RuntimeDep, key: Annotated[str | None, Security(api_key_header)]
+        self, rt: RuntimeDep, key: Annotated[str | None, Security(api_key_header)]
     ) -> Principal:
         principal = await self._identify(rt, key)
         if principal is None:
@@ -86,7 +86,6 @@ class ScopeGuard:
                 raise Forbidden(f"X-API-Key {principal.name!r} lacks the {self.scope!r} scope")
             if self.scope == "admin" or rt.settings.require_api_keys:
                 await self._refuse(rt)
-        request.state.principal = principal
         return principal
 
     @staticmethod
