@@ -1,5 +1,6 @@
-"""A real uvicorn started by ``python -m app.cli serve``: idle and slow connections are closed
-after REQUEST_HEADER_TIMEOUT_S, LIMIT_CONCURRENCY caps them, the server keeps answering."""
+"""A real uvicorn started by ``python -m app.cli serve``: idle and slow connections (a first or a
+later request's head never finished) are closed after REQUEST_HEADER_TIMEOUT_S,
+LIMIT_CONCURRENCY caps them, the server keeps answering."""
 
 from __future__ import annotations
 
@@ -24,13 +25,19 @@ def _open_fds(pid: int) -> int:
 
 
 def _closed_by_server(sock: socket.socket, wait_s: float) -> bool:
-    sock.settimeout(wait_s)
-    try:
-        return sock.recv(1024) == b""
-    except TimeoutError:
-        return False
-    except ConnectionResetError:
-        return True
+    """True when the server closes ``sock`` within ``wait_s`` (bytes still unread are
+    skipped)."""
+    deadline = time.monotonic() + wait_s
+    while (left := deadline - time.monotonic()) > 0:
+        sock.settimeout(left)
+        try:
+            if sock.recv(4096) == b"":
+                return True
+        except TimeoutError:
+            return False
+        except ConnectionResetError:
+            return True
+    return False
 
 
 def test_idle_connections_are_closed_and_capped(tmp_path: Path, models_dir: Path) -> None:
@@ -58,6 +65,11 @@ def test_idle_connections_are_closed_and_capped(tmp_path: Path, models_dir: Path
         time.sleep(HEADER_TIMEOUT_S + 0.5)  # the probe's keep-alive connection is gone
         fds_before = _open_fds(proc.pid)
 
+        later = socket.create_connection(("127.0.0.1", port), timeout=5)
+        later.sendall(b"GET /health/live HTTP/1.1\r\nHost: x\r\n\r\n")
+        assert later.recv(4096).startswith(b"HTTP/1.1 200")
+        later.sendall(b"GET /health/live HTTP/1.1\r\n")  # a second request, never finished
+        socks.append(later)
         for _ in range(IDLE):
             socks.append(socket.create_connection(("127.0.0.1", port), timeout=5))
         slow = socket.create_connection(("127.0.0.1", port), timeout=5)
