@@ -8,6 +8,8 @@ backend; its id names the backend (``[sqlite]``, ``[postgresql]``).
 from __future__ import annotations
 
 import itertools
+import shutil
+import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -73,8 +75,9 @@ class PostgresServer:
 
     def drop(self, url: str) -> None:
         """Drop the database of ``url`` (its open connections are ended)."""
-        name = url.rsplit("/", 1)[1].split("?")[0]
-        self._sql(f"DROP DATABASE IF EXISTS {name} WITH (FORCE)")
+        from sqlalchemy.engine import make_url
+
+        self._sql(f"DROP DATABASE IF EXISTS {make_url(url).database} WITH (FORCE)")
 
     def stop(self) -> None:
         self._admin.dispose()
@@ -82,11 +85,15 @@ class PostgresServer:
 
 
 @pytest.fixture(scope="session")
-def postgres(tmp_path_factory: pytest.TempPathFactory) -> Iterator[PostgresServer]:
+def postgres() -> Iterator[PostgresServer]:
     """One PostgreSQL server for the test session (started on first use, ~2 s)."""
-    server = PostgresServer(tmp_path_factory.mktemp("pg"))
+    # Not under pytest's 0700 temporary root: as root, pgserver runs PostgreSQL as its own
+    # user, which must reach the data directory.
+    root = Path(tempfile.mkdtemp(prefix="bridgesafe-pg-"))
+    server = PostgresServer(root)
     yield server
     server.stop()
+    shutil.rmtree(root, ignore_errors=True)
 
 
 def new_database_url(request: pytest.FixtureRequest, backend: str, tmp_path: Path,

@@ -24,14 +24,18 @@ def free_port() -> int:
         return int(sock.getsockname()[1])
 
 
-def start_server(tmp_path: Path, models_dir: Path, port: int) -> subprocess.Popen[bytes]:
-    env = {**os.environ, "DATABASE_URL": f"sqlite:///{tmp_path / 'e2e.db'}",
+def start_server(tmp_path: Path, models_dir: Path, port: int, database_url: str | None = None,
+                 workers: int = 1) -> subprocess.Popen[bytes]:
+    """``python -m app.cli serve`` on ``port`` (``workers`` uvicorn workers), ready; the
+    database defaults to ``tmp_path/e2e.db``."""
+    env = {**os.environ, "DATABASE_URL": database_url or f"sqlite:///{tmp_path / 'e2e.db'}",
            "MODELS_DIR": str(models_dir), "ADMIN_API_KEY": ADMIN_KEY}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "serve", "--host", "127.0.0.1", "--port", str(port)],
+        [sys.executable, "-m", "app.cli", "serve", "--host", "127.0.0.1", "--port", str(port),
+         "--workers", str(workers)],
         cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 180  # a busy 2-core machine: spawned workers import slowly
     while time.monotonic() < deadline:
         try:
             if httpx.get(f"http://127.0.0.1:{port}/health/ready", timeout=1).status_code == 200:
@@ -41,13 +45,14 @@ def start_server(tmp_path: Path, models_dir: Path, port: int) -> subprocess.Pope
         assert proc.poll() is None, "server exited during start-up"
         time.sleep(0.1)
     proc.kill()
-    raise AssertionError("server not ready within 60 s")
+    raise AssertionError("server not ready within 180 s")
 
 
-def test_acknowledged_passages_survive_kill_9(tmp_path: Path, models_dir: Path) -> None:
+def test_acknowledged_passages_survive_kill_9(tmp_path: Path, models_dir: Path,
+                                              database_url: str) -> None:
     port = free_port()
     base = f"http://127.0.0.1:{port}"
-    proc = start_server(tmp_path, models_dir, port)
+    proc = start_server(tmp_path, models_dir, port, database_url)
     acked: list[str] = []
     stop = threading.Event()
 
@@ -79,7 +84,7 @@ def test_acknowledged_passages_survive_kill_9(tmp_path: Path, models_dir: Path) 
             t.join(timeout=10)
         if proc.poll() is None:
             proc.kill()
-    proc = start_server(tmp_path, models_dir, port)
+    proc = start_server(tmp_path, models_dir, port, database_url)
     try:
         stored: set[str] = set()
         cursor = None

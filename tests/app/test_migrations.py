@@ -8,6 +8,7 @@ import sqlite3
 from collections.abc import Callable
 from pathlib import Path
 
+import pytest
 from alembic import command
 from alembic.config import Config
 from fastapi.testclient import TestClient
@@ -16,6 +17,10 @@ import app.db
 from app.main import create_app
 from app.settings import Settings
 from tests.app.conftest import ADMIN
+
+#: These tests write old revisions' rows with sqlite3; tests/app/test_postgres.py runs every
+#: migration up and down on PostgreSQL.
+pytestmark = pytest.mark.parametrize("backend", ["sqlite"])
 
 
 def _alembic(url: str) -> Config:

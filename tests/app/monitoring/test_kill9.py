@@ -15,11 +15,11 @@ from tests.app.monitoring.test_api import BRIDGE, stream
 from tests.app.test_e2e_uvicorn import free_port, start_server
 
 
-def test_the_learnt_state_survives_kill_9(tmp_path: Path) -> None:
+def test_the_learnt_state_survives_kill_9(tmp_path: Path, database_url: str) -> None:
     passages, _ = stream("e090-n200-seed402")
     port = free_port()
     base = f"http://127.0.0.1:{port}"
-    proc = start_server(tmp_path, SHIPPED_MODELS, port)
+    proc = start_server(tmp_path, SHIPPED_MODELS, port, database_url)
     try:
         with httpx.Client(base_url=base, timeout=10) as http:
             for p in passages[:70]:  # checkpoint after 50, then 20 only in the passage log
@@ -31,7 +31,7 @@ def test_the_learnt_state_survives_kill_9(tmp_path: Path) -> None:
     finally:
         if proc.poll() is None:
             proc.kill()
-    proc = start_server(tmp_path, SHIPPED_MODELS, port)
+    proc = start_server(tmp_path, SHIPPED_MODELS, port, database_url)
     try:
         with httpx.Client(base_url=base, timeout=10) as http:
             after = http.get(f"{BRIDGE}/state").json()
