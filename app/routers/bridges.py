@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Path
+from fastapi import APIRouter, Path, Response
 
 from app.deps import AdminDep, ReadScope, RuntimeDep, SessionDep
 from app.schemas.bridges import BRIDGE_ID_PATTERN, BridgeCreate, BridgeOut, BridgeUpdate
@@ -29,10 +29,12 @@ def get_bridge(bridge_id: BridgeId, rt: RuntimeDep) -> BridgeOut:
 
 @router.post("", status_code=201)
 def create_bridge(
-    data: BridgeCreate, session: SessionDep, rt: RuntimeDep, _: AdminDep
+    data: BridgeCreate, session: SessionDep, rt: RuntimeDep, _: AdminDep, response: Response
 ) -> BridgeOut:
-    """Create a bridge (admin)."""
-    return service.create(session, rt, data)
+    """Create a bridge (admin); ``Location`` names its URL."""
+    created = service.create(session, rt, data)
+    response.headers["Location"] = f"{router.prefix}/{created.id}"
+    return created
 
 
 @router.patch("/{bridge_id}")
