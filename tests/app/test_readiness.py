@@ -2,15 +2,22 @@
 
 from __future__ import annotations
 
+import os
+import resource
+import subprocess
+import sys
+import time
 from pathlib import Path
 from typing import Any
 
+import httpx
 from fastapi.testclient import TestClient
 from sqlalchemy import event
 
 from app.main import create_app
 from app.settings import Settings
 from tests.app.conftest import ADMIN_KEY
+from tests.app.test_e2e_uvicorn import REPO, free_port
 
 BODY = {"bridge_id": "paper-23m", "speed_kmh": 300.0}
 
@@ -48,3 +55,50 @@ def test_ready_is_503_while_commits_fail_on_a_full_database(
         rt.engine.dispose()
         assert client.post("/v1/passages", json=BODY).status_code == 201
         assert client.get("/health/ready").status_code == 200
+
+
+def test_ready_follows_a_real_file_size_limit_in_uvicorn(tmp_path: Path, models_dir: Path) -> None:
+    """A real server whose files may not grow (RLIMIT_FSIZE set on it from outside, as a full
+    disk): posts answer 503 and /health/ready 503 until the limit is lifted and a commit
+    succeeds."""
+    port = free_port()
+    base = f"http://127.0.0.1:{port}"
+    env = {**os.environ, "DATABASE_URL": f"sqlite:///{tmp_path / 'fsize.db'}",
+           "MODELS_DIR": str(models_dir), "RETRAINED_MODELS_DIR": str(tmp_path / "retrained")}
+    serve = ("import signal, sys; signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
+             "from app.cli import main; sys.exit(main(sys.argv[1:]))")
+    proc = subprocess.Popen(
+        [sys.executable, "-c", serve, "serve", "--host", "127.0.0.1", "--port", str(port)],
+        cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    unlimited = resource.prlimit(proc.pid, resource.RLIMIT_FSIZE)
+    try:
+        deadline = time.monotonic() + 90
+        while True:
+            assert proc.poll() is None, "server exited during start-up"
+            assert time.monotonic() < deadline, "server not ready within 90 s"
+            try:
+                if httpx.get(f"{base}/health/ready", timeout=2).status_code == 200:
+                    break
+            except httpx.TransportError:
+                time.sleep(0.2)
+        with httpx.Client(base_url=base, timeout=30) as http:
+            assert http.post("/v1/passages", json=BODY).status_code == 201
+            biggest = max(f.stat().st_size for f in tmp_path.glob("fsize.db*"))
+            resource.prlimit(proc.pid, resource.RLIMIT_FSIZE, (biggest, unlimited[1]))
+            batch = {"passages": [{**BODY, "speed_kmh": 200.0 + i / 10} for i in range(1000)]}
+            # a WAL restarted after a checkpoint is rewritten in place: post until it must grow
+            answers = []
+            while 503 not in answers and len(answers) < 20:
+                answers.append(http.post("/v1/passages/batch", json=batch).status_code)
+            assert answers[-1] == 503 and set(answers) <= {201, 503}, answers
+            assert http.get("/health/ready").status_code == 503
+            assert http.get("/health/live").status_code == 200
+
+            resource.prlimit(proc.pid, resource.RLIMIT_FSIZE, unlimited)
+            assert http.get("/health/ready").status_code == 503, "until a commit succeeds"
+            assert http.post("/v1/passages/batch", json=batch).status_code == 201
+            assert http.get("/health/ready").status_code == 200
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
