@@ -64,17 +64,17 @@ class HeaderTimeoutProtocol(HttpToolsProtocol):
 
 
 def _multiprocess_metrics_dir(workers: int) -> None:
-    """With several workers, point prometheus-client at a fresh shared directory (its
-    multiprocess mode) unless ``PROMETHEUS_MULTIPROC_DIR`` is set already."""
-    if workers <= 1:
-        return
+    """Empty a configured ``PROMETHEUS_MULTIPROC_DIR`` (a previous run's files would be summed
+    in); with several workers and none configured, use a fresh temporary one (prometheus-client's
+    multiprocess mode, read by the spawned workers at import)."""
     configured = os.environ.get("PROMETHEUS_MULTIPROC_DIR")
     if configured:
         path = Path(configured)
-        if path.is_dir():  # stale files of a previous run would be summed in
-            for stale in path.glob("*.db"):
-                stale.unlink()
         path.mkdir(parents=True, exist_ok=True)
+        for stale in path.glob("*.db"):
+            stale.unlink()
+        return
+    if workers <= 1:
         return
     path = Path(tempfile.mkdtemp(prefix="bridgesafe-metrics-"))
     os.environ["PROMETHEUS_MULTIPROC_DIR"] = str(path)

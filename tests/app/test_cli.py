@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -78,3 +79,29 @@ def test_register_of_an_existing_database_without_models_dir(
     assert code == 0, out  # the database already records a model that is still on disk
     assert out["models_dir_exists"] is False and out["models_registered"] == 1
     assert out["active_models"] == {"paper-23m": "1"}
+
+
+def test_serve_prepares_the_metrics_directory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from app import server
+
+    stale = tmp_path / "metrics" / "counter_123.db"
+    stale.parent.mkdir()
+    stale.write_bytes(b"old run")
+    monkeypatch.setenv("PROMETHEUS_MULTIPROC_DIR", str(stale.parent))
+    server._multiprocess_metrics_dir(1)
+    assert stale.parent.is_dir() and not stale.exists(), "a previous run's samples are dropped"
+
+    monkeypatch.delenv("PROMETHEUS_MULTIPROC_DIR")
+    server._multiprocess_metrics_dir(1)
+    assert "PROMETHEUS_MULTIPROC_DIR" not in os.environ, "one worker: in-memory metrics"
+    server._multiprocess_metrics_dir(2)
+    assert Path(os.environ["PROMETHEUS_MULTIPROC_DIR"]).is_dir(), "several: a fresh directory"
+
+
+def test_serve_refuses_a_worker_count_out_of_range(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as stop:
+        cli.main(["serve", "--workers", "0"])
+    assert stop.value.code == 2
+    assert "--workers must lie in 1..64, got 0" in capsys.readouterr().err
