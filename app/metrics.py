@@ -219,7 +219,7 @@ router = APIRouter(tags=["health"])
     "/metrics",
     response_class=Response,
     responses={200: {"content": {CONTENT_TYPE_LATEST: {"schema": {"type": "string"}}},
-                     "description": "Prometheus text exposition format 0.0.4."}},
+                     "description": "Prometheus text exposition format."}},
 )
 def metrics(request: Request) -> Response:
     """Prometheus metrics (text format): request latency per route, passages by bridge and
