@@ -37,7 +37,7 @@ from app.routers import (
     reliability,
 )
 from app.runtime import Runtime
-from app.schemas.common import document_problems
+from app.schemas.common import document_problems, error_responses
 from app.services import bridges as bridge_service
 from app.services import models as model_service
 from app.services import retrain as retrain_service
@@ -143,7 +143,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(module.router)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
     app.add_middleware(UnhandledErrors)  # a 500 problem, the connection kept usable
-    app.include_router(metrics_router, dependencies=[ReadScope])
+    app.include_router(metrics_router, dependencies=[ReadScope],
+                       responses=error_responses(401, 403))
     app.add_middleware(RequestMetrics, metrics=app.state.metrics)
     app.add_middleware(RequestContext)  # outermost: ids and logs every answer, 413s too
     return app

@@ -7,11 +7,13 @@ from typing import Annotated
 from fastapi import APIRouter, Path, Response
 
 from app.deps import AdminDep, SessionDep
-from app.schemas.common import ERROR_RESPONSES
+from app.schemas.common import error_responses
 from app.schemas.keys import KeyCreate, KeyCreated, KeyOut
 from app.services import keys as service
 
-router = APIRouter(prefix="/v1/admin/keys", tags=["admin"], responses=ERROR_RESPONSES)
+router = APIRouter(
+    prefix="/v1/admin/keys", tags=["admin"], responses=error_responses(401, 403, 503)
+)
 KeyId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$")]
 
 
@@ -30,7 +32,7 @@ def list_keys(session: SessionDep, _: AdminDep) -> list[KeyOut]:
     return service.list_all(session)
 
 
-@router.delete("/{key_id}", status_code=204)
+@router.delete("/{key_id}", status_code=204, responses=error_responses(404))
 def revoke_key(key_id: KeyId, session: SessionDep, _: AdminDep) -> Response:
     """Revoke a key: refused (401) by every worker from the next request on. Revoking a revoked
     key is 204 again (idempotent); 404 for an unknown id."""
