@@ -60,7 +60,9 @@ TITLES: dict[str, str] = {
 class DomainError(Exception):
     """Base of every error the service reports to clients.
 
-    ``fields`` maps a request field to its message (rendered as the problem's ``fields``).
+    ``fields`` maps each culprit request field to its message, which names the field as
+    validation messages do (``"n_samples: 3000000 above the allowed maximum 2000000"``); it is
+    rendered as the problem's ``fields``.
     """
 
     status_code = 400
@@ -224,9 +226,7 @@ def _detail(pairs: list[tuple[str, str]]) -> str:
 
 async def _domain_handler(request: Request, exc: Exception) -> ProblemResponse:
     assert isinstance(exc, DomainError)
-    fields = None
-    if exc.fields is not None:
-        fields = _fields([(name, f"{name}: {text}") for name, text in exc.fields.items()])
+    fields = _fields(list(exc.fields.items())) if exc.fields is not None else None
     body = problem(exc.status_code, exc.error, exc.detail, request.url.path, fields)
     return ProblemResponse(body, status_code=exc.status_code)
 
@@ -243,6 +243,14 @@ _HTTP_ERRORS = {404: "not_found", 405: "method_not_allowed", 413: "payload_too_l
 
 async def _http_handler(request: Request, exc: Exception) -> ProblemResponse:
     assert isinstance(exc, StarletteHTTPException)
+    if exc.status_code == 400 and isinstance(exc.__cause__, UnicodeDecodeError):
+        # FastAPI's 400 "error parsing the body": a body that is no UTF-8 is no JSON either
+        bad = exc.__cause__
+        message = (f"body: invalid JSON: byte {bad.object[bad.start]:#04x} at position "
+                   f"{bad.start} is not UTF-8")
+        body = problem(422, "validation_error", message, request.url.path,
+                       _fields([("body", message)]))
+        return ProblemResponse(body, status_code=422)
     error = _HTTP_ERRORS.get(exc.status_code, "bad_request" if exc.status_code < 500 else
                              "internal_error")
     body = problem(exc.status_code, error, str(exc.detail), request.url.path)

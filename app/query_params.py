@@ -67,5 +67,5 @@ def refuse_unknown_query_parameters(request: Request) -> None:
         return
     allowed = ", ".join(sorted(accepted)) if accepted else "none"
     message = f"unknown query parameter; accepted: {allowed}"
-    fields = {f"query.{name}": message for name in unknown}  # as FastAPI's own query errors
-    raise InvalidInput("; ".join(f"{field}: {text}" for field, text in fields.items()), fields)
+    fields = {f"query.{name}": f"query.{name}: {message}" for name in unknown}  # as FastAPI's
+    raise InvalidInput("; ".join(fields.values()), fields)

@@ -61,6 +61,11 @@ def test_malformed_json_names_the_body_and_the_position(client: TestClient) -> N
     assert field["field"] == "body"
     assert field["message"].startswith("body: invalid JSON at character 43: ")
     assert "double quotes" in field["message"]
+    resp = client.post("/v1/passages", content=b'{"bridge_id": "\xff"}',
+                       headers={"content-type": "application/json"})
+    body = assert_problem(resp, 422, "validation_error", "/v1/passages")
+    assert body["fields"] == [{"field": "body", "message": "body: invalid JSON: byte 0xff at "
+                                                           "position 15 is not UTF-8"}]
 
 
 def test_unknown_query_parameter_is_refused_with_the_accepted_ones(client: TestClient) -> None:
