@@ -7,6 +7,12 @@ the commit it adds the passages' likelihood sums to memory (:meth:`Monitor.apply
 are checkpointed every ``checkpoint_every`` passages and at shutdown; at start-up the passages
 stored after a bridge's checkpoint are replayed, so a crash loses nothing acknowledged.
 
+Several processes on one database: the drift tests and open alerts live only in the database;
+:meth:`Monitor.stage` reads the bridge's drift-test rows with a row lock (``SELECT ... FOR
+UPDATE`` on PostgreSQL; SQLite's single writer serialises anyway), so the writers of all
+processes step one CUSUM per output in commit order. The likelihood sums are per process
+(docs/service.md, "Several workers"): each process learns from the passages it stored.
+
 A bridge's accumulated likelihood (its *epoch*) restarts when a state is adopted and when
 the first passage of a newly activated model arrives (the sums belong to one model).
 """
@@ -23,6 +29,8 @@ from typing import Any
 
 import numpy as np
 from sqlalchemy import Connection, Engine, bindparam, func, insert, select, update
+from sqlalchemy.dialects.postgresql import insert as postgresql_insert
+from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 
 from app.monitoring import posterior
 from app.monitoring.cusum import CusumParams, CusumState, step
@@ -94,9 +102,7 @@ class Epoch:
 class Staged:
     """Changes a transaction made, applied to memory once it committed."""
 
-    tests: dict[tuple[str, str], CusumState]
-    last_z: dict[tuple[str, str], float]
-    opened: dict[tuple[str, str, str], str]
+    drift_keys: set[tuple[str, str]]
     likelihoods: list[Likelihood]
 
 
@@ -139,9 +145,8 @@ class Monitor:
         #: Held by the writer during a commit, by adoption and acknowledgement.
         self.lock = threading.RLock()
         self._grids: dict[str, StateGrid | None] = {}
-        self._tests: dict[tuple[str, str], CusumState] = {}
-        self._last_z: dict[tuple[str, str], float] = {}
-        self._open: dict[tuple[str, str, str], str] = {}
+        #: Drift-test rows known to exist (rows are never deleted).
+        self._drift_rows: set[tuple[str, str]] = set()
         self._epochs: dict[str, Epoch] = {}
 
     # --- per-passage work (request threads) -------------------------------------------
@@ -188,24 +193,41 @@ class Monitor:
 
     def stage(self, conn: Connection, batches: Sequence[Batch]) -> Staged:
         """Step the drift tests over ``batches`` in order inside the writer's transaction:
-        store their statistics and any alert; memory is untouched until :meth:`apply`."""
-        tests: dict[tuple[str, str], CusumState] = {}
-        last_z: dict[tuple[str, str], float] = {}
-        opened: dict[tuple[str, str, str], str] = {}
+        read their rows locked, store their statistics and any alert; memory is untouched
+        until :meth:`apply`."""
+        keys = {(res.bridge_id, output) for batch in batches for res in batch.residuals
+                for output in res.z}
+        likelihoods = [lk for batch in batches for lk in batch.likelihoods.values()]
+        if not keys:
+            return Staged(keys, likelihoods)
         now = utcnow()
+        missing = sorted(keys - self._drift_rows)
+        if missing:  # a concurrent process may create the same rows: keep either
+            conn.execute(_insert_ignoring_conflicts(conn).values([
+                {"bridge_id": b, "output": o, "upper": 0.0, "lower": 0.0, "n_passages": 0,
+                 "last_z": None, "updated_at": now} for b, o in missing]))
+        bridges = sorted({b for b, _ in keys})
+        tests: dict[tuple[str, str], CusumState] = {}
+        for row in conn.execute(  # locked in one order by every process: no deadlock
+                select(DriftTestRow).where(DriftTestRow.bridge_id.in_(bridges))
+                .order_by(DriftTestRow.bridge_id, DriftTestRow.output).with_for_update()):
+            tests[(row.bridge_id, row.output)] = CusumState(row.upper, row.lower, row.n_passages)
+        open_alerts = {(a.bridge_id, a.output, a.direction): a.id for a in conn.execute(
+            select(AlertRow.id, AlertRow.bridge_id, AlertRow.output, AlertRow.direction).where(
+                AlertRow.bridge_id.in_(bridges), AlertRow.acknowledged_at.is_(None)))}
+        last_z: dict[tuple[str, str], float] = {}
         for batch in batches:
             for res in batch.residuals:
                 for output, z in res.z.items():
                     key = (res.bridge_id, output)
-                    state, crossed = step(tests.get(key) or self._tests.get(key, CusumState()),
-                                          z, self.params)
+                    state, crossed = step(tests[key], z, self.params)
                     tests[key], last_z[key] = state, z
                     for direction, statistic in crossed:
                         akey = (res.bridge_id, output, direction)
-                        alert_id = opened.get(akey) or self._open.get(akey)
+                        alert_id = open_alerts.get(akey)
                         if alert_id is None:
                             alert_id = uuid.uuid4().hex
-                            opened[akey] = alert_id
+                            open_alerts[akey] = alert_id
                             conn.execute(insert(AlertRow).values(
                                 id=alert_id, bridge_id=res.bridge_id, output=output,
                                 direction=direction, statistic=statistic,
@@ -216,24 +238,15 @@ class Monitor:
                             conn.execute(update(AlertRow).where(AlertRow.id == alert_id).values(
                                 n_crossings=AlertRow.n_crossings + 1,
                                 last_passage_id=res.passage_id, last_crossed_at=now))
-        rows = [{"b_bridge": b, "b_output": o, "upper": st.upper, "lower": st.lower,
-                 "n_passages": st.n_passages, "last_z": last_z[(b, o)], "updated_at": now}
-                for (b, o), st in tests.items()]
-        known = [r for r in rows if (r["b_bridge"], r["b_output"]) in self._tests]
-        if known:  # memory mirrors the table: a known key has its row
-            conn.execute(_UPDATE_DRIFT_TEST, known)
-        new = [{"bridge_id": r.pop("b_bridge"), "output": r.pop("b_output"), **r}
-               for r in rows if (r["b_bridge"], r["b_output"]) not in self._tests]
-        if new:
-            conn.execute(insert(DriftTestRow), new)
-        likelihoods = [lk for batch in batches for lk in batch.likelihoods.values()]
-        return Staged(tests, last_z, opened, likelihoods)
+        conn.execute(_UPDATE_DRIFT_TEST, [
+            {"b_bridge": b, "b_output": o, "upper": tests[(b, o)].upper,
+             "lower": tests[(b, o)].lower, "n_passages": tests[(b, o)].n_passages,
+             "last_z": z, "updated_at": now} for (b, o), z in last_z.items()])
+        return Staged(keys, likelihoods)
 
     def apply(self, staged: Staged) -> None:
         """Make a committed transaction's changes visible; checkpoint bridges that are due."""
-        self._tests.update(staged.tests)
-        self._last_z.update(staged.last_z)
-        self._open.update(staged.opened)
+        self._drift_rows |= staged.drift_keys
         now = utcnow()
         due = set()
         for lk in staged.likelihoods:
@@ -282,18 +295,11 @@ class Monitor:
 
     def load(self, models: Mapping[str, Surrogate],
              noise: Mapping[str, Mapping[str, SensorNoise]]) -> None:
-        """Read drift tests, open alerts and epochs; replay passages after each checkpoint.
+        """Read the epochs; replay passages after each checkpoint.
 
         ``models`` are the active models by bridge, ``noise`` each bridge's sensor noise.
         """
         with self.lock, self.engine.begin() as conn:
-            for row in conn.execute(select(DriftTestRow)):
-                self._tests[(row.bridge_id, row.output)] = CusumState(
-                    row.upper, row.lower, row.n_passages)
-                if row.last_z is not None:
-                    self._last_z[(row.bridge_id, row.output)] = row.last_z
-            for alert in conn.execute(select(AlertRow).where(AlertRow.acknowledged_at.is_(None))):
-                self._open[(alert.bridge_id, alert.output, alert.direction)] = alert.id
             stored = {r.bridge_id: r for r in conn.execute(select(StatePosteriorRow))}
         for bridge_id, model in models.items():
             grid = self.grid(model)
@@ -365,14 +371,19 @@ class Monitor:
             return Epoch(copy, epoch.started_at, epoch.updated_at, epoch.since_checkpoint)
 
     def drift(self, bridge_id: str) -> list[tuple[str, CusumState, float | None]]:
-        """``(output, statistics, last z)`` of each drift test of the bridge."""
-        with self.lock:
-            return sorted((o, s, self._last_z.get((b, o))) for (b, o), s in self._tests.items()
-                          if b == bridge_id)
+        """``(output, statistics, last z)`` of each drift test of the bridge, as committed by
+        any process."""
+        stmt = (select(DriftTestRow).where(DriftTestRow.bridge_id == bridge_id)
+                .order_by(DriftTestRow.output))
+        with self.engine.connect() as conn:
+            return [(r.output, CusumState(r.upper, r.lower, r.n_passages), r.last_z)
+                    for r in conn.execute(stmt)]
 
-    def forget_open(self, bridge_id: str, output: str, direction: str) -> None:
-        """An alert was acknowledged: the next crossing opens a new one (caller holds lock)."""
-        self._open.pop((bridge_id, output, direction), None)
+
+def _insert_ignoring_conflicts(conn: Connection) -> Any:
+    """``INSERT INTO drift_tests ... ON CONFLICT DO NOTHING`` in the dialect of ``conn``."""
+    dialect_insert = postgresql_insert if conn.dialect.name == "postgresql" else sqlite_insert
+    return dialect_insert(DriftTestRow).on_conflict_do_nothing()
 
 
 def _write_epoch(conn: Connection, epoch: Epoch, last_seq: int) -> None:

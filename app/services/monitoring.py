@@ -211,5 +211,4 @@ def acknowledge(session: Session, rt: Runtime, bridge_id: str, alert_id: str,
         row.acknowledged_at = utcnow()
         row.acknowledgement_note = note
         session.commit()
-        rt.monitor.forget_open(bridge_id, row.output, row.direction)
     return _alert_out(row)
