@@ -9,12 +9,17 @@ services:
       - "127.0.0.1:8000:8000"
     environment:
       DATABASE_URL: ${DATABASE_URL:-sqlite:////srv/bridgesafe/data/bridgesafe.db}
+      # Shipped models, inside the image (read-only): never a volume, so a newer image's models
+      # are served. Retrained versions persist in the data volume.
       MODELS_DIR: /srv/bridgesafe/models
-      # Unset or empty: admin routes answer 503 "admin disabled".
+      RETRAINED_MODELS_DIR: /srv/bridgesafe/data/models
+      # Bootstrap admin key; unset or empty: admin routes answer 503 until a stored admin key
+      # exists. The port is published on the host's loopback only: with REQUIRE_API_KEYS=false
+      # the ingest and read routes are open to that host.
       ADMIN_API_KEY: ${ADMIN_API_KEY:-}
+      REQUIRE_API_KEYS: ${REQUIRE_API_KEYS:-false}
     volumes:
       - data:/srv/bridgesafe/data
-      - models:/srv/bridgesafe/models
     restart: unless-stopped
     stop_grace_period: 30s
 
@@ -36,5 +41,4 @@ services:
 
 volumes:
   data:
-  models:
   pgdata:
