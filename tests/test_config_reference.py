@@ -3,6 +3,7 @@ has them: the same keys, defaults, bounds (each one enforced), choices and nulla
 
 import json
 import re
+import types
 import typing
 from pathlib import Path
 from typing import Any
@@ -96,8 +97,8 @@ def doc_bounds(allowed: str) -> set[tuple[str, float]]:
 def members(info: FieldInfo) -> tuple[Any, ...]:
     """The annotation's union members (the annotation itself when it is no union)."""
     args = typing.get_args(info.annotation)
-    return args if typing.get_origin(info.annotation) in (typing.Union, type(int | None)) else (
-        info.annotation,)
+    union = typing.get_origin(info.annotation) in (typing.Union, types.UnionType)
+    return args if union else (info.annotation,)
 
 
 def code_choices(info: FieldInfo) -> set[str]:
@@ -116,9 +117,9 @@ def rejected(heading: str, key: str, value: float) -> bool:
             PassageConfig.model_validate(data)
         else:
             field = next(n for n, i in Settings.model_fields.items() if env_name(n, i) == key)
-            Settings(_env_file=None, **{field: value})  # type: ignore[call-arg]
+            Settings(_env_file=None, **{field: value})
     except ValidationError as exc:
-        path = tuple(key.lower().split(".")) if heading == PASSAGE_HEADING else (field,)
+        path = tuple(key.split(".")) if heading == PASSAGE_HEADING else (field,)
         return any(tuple(e["loc"][:len(path)]) == path for e in exc.errors())
     return False
 
