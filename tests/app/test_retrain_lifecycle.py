@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import logging
 import os
-import sqlite3
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -21,7 +20,7 @@ from app.settings import Settings
 from tests.app.conftest import ADMIN
 from tests.app.modelfactory import build_model
 from tests.app.proctree import group, wait_gone, worker_of
-from tests.app.routers.test_admin import TARGETS, app_with, start, wait_job
+from tests.app.routers.test_admin import TARGETS, app_with, sql, start, wait_job
 
 
 def wait_running(client: TestClient, job_id: str, timeout_s: float = 30.0) -> None:
@@ -139,8 +138,8 @@ def test_cancel_list_location_and_audit(
         assert c.get("/admin/jobs?status=lost", headers=ADMIN).status_code == 422
         assert c.get("/admin/jobs").status_code == 401
         assert c.post(f"/admin/jobs/{second['id']}/cancel", headers=ADMIN).status_code == 200
-    events = [(r.audit["event"], r.audit["job_id"]) for r in caplog.records  # type: ignore[attr-defined]
-              if hasattr(r, "audit") and r.audit["event"].startswith("job.")]
+    audited = [getattr(r, "audit", {}) for r in caplog.records]
+    events = [(a["event"], a["job_id"]) for a in audited if a.get("event", "").startswith("job.")]
     assert events == [("job.queued", job["id"]), ("job.cancelled", job["id"]),
                       ("job.queued", second["id"]), ("job.cancelled", second["id"])]
 
@@ -162,8 +161,8 @@ def test_retrained_versions_go_to_their_own_directory(
         job = start(c, activate=True)
         assert job["version"] == "3"
         assert wait_job(c, job["id"])["status"] == "succeeded"
-    assert [r.audit for r in caplog.records  # type: ignore[attr-defined]
-            if getattr(r, "audit", {}).get("event") == "job.succeeded"] == [
+    audited = [getattr(r, "audit", {}) for r in caplog.records]
+    assert [a for a in audited if a.get("event") == "job.succeeded"] == [
         {"event": "job.succeeded", "job_id": job["id"], "bridge_id": "paper-23m",
          "version": "3", "error": None}]
     assert (retrained / "paper-23m" / "3" / "card.json").is_file()
@@ -185,9 +184,7 @@ def test_an_export_left_by_a_job_that_failed_is_not_registered_at_start(
         job = start(c)
         wait_running(c, job["id"])
     build_model(settings.retrained_models_dir, "paper-23m", job["version"])
-    if settings.database_url.startswith("sqlite"):
-        with sqlite3.connect(settings.database_url.removeprefix("sqlite:///")) as db:
-            assert db.execute("SELECT status FROM jobs").fetchone()[0] == "failed"
+    assert sql(settings, "SELECT status FROM jobs") == "failed"
     with TestClient(create_app(settings)) as c:
         versions = [m["version"] for m in c.get("/v1/bridges/paper-23m/models").json()]
         assert versions == ["1"]

@@ -4,15 +4,16 @@ the real activation gate."""
 from __future__ import annotations
 
 import shutil
-import sqlite3
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
+from sqlalchemy import text
 
+from app.db import make_engine
 from app.main import create_app
 from app.schemas.models import MAX_RETRAIN_SAMPLES, MIN_RETRAIN_SAMPLES
 from app.settings import Settings
@@ -46,9 +47,19 @@ def app_with(make_settings: Callable[..., Settings], target: str, **overrides: A
                                                **overrides)))
 
 
+def sql(settings: Settings, statement: str) -> object:
+    """Run one SQL statement on the settings' database (either backend); its first value."""
+    engine = make_engine(settings.database_url)
+    try:
+        with engine.begin() as db:
+            result = db.execute(text(statement))
+            return result.scalar() if result.returns_rows else None
+    finally:
+        engine.dispose()
+
+
 def job_count(settings: Settings) -> int:
-    with sqlite3.connect(settings.database_url.removeprefix("sqlite:///")) as db:
-        return int(db.execute("SELECT count(*) FROM jobs").fetchone()[0])
+    return int(sql(settings, "SELECT count(*) FROM jobs"))  # type: ignore[call-overload]
 
 
 def test_retrain_registers_and_activates(client: TestClient) -> None:
@@ -106,8 +117,7 @@ def test_a_bridge_with_an_invalid_stored_definition_is_refused(
     settings = make_settings()
     with TestClient(create_app(settings)):
         pass
-    with sqlite3.connect(settings.database_url.removeprefix("sqlite:///")) as db:
-        db.execute("UPDATE bridges SET area_m2 = -1.0 WHERE id = 'paper-23m'")
+    sql(settings, "UPDATE bridges SET area_m2 = -1.0 WHERE id = 'paper-23m'")
     with TestClient(create_app(settings)) as c:
         resp = c.post("/admin/retrain", json={"bridge_id": "paper-23m"}, headers=ADMIN)
     assert resp.status_code == 422
@@ -217,18 +227,42 @@ def test_retrain_auth_and_unknown_job(client: TestClient) -> None:
     assert resp.json()["detail"] == f"job '{'0' * 32}' not found"
 
 
+@pytest.fixture
+def dask_cluster() -> Iterator[Any]:
+    """A local Dask cluster of 2 worker processes (one thread each)."""
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        yield cluster
+
+
 @pytest.mark.slow
-def test_retrain_through_simcore_pipeline(make_settings: Callable[..., Settings]) -> None:
-    """The real ``simcore.pipeline.retrain`` on cheap passages: the bridge's full inspected
-    definition is simulated, the gate passes, the new version is activated."""
-    with app_with(make_settings, "retrain_cheap") as c:
+@pytest.mark.parametrize("backend", ["sqlite"], indirect=True)  # the jobs: on both elsewhere
+def test_retrain_through_simcore_pipeline_on_a_dask_cluster(
+    make_settings: Callable[..., Settings], dask_cluster: Any,
+) -> None:
+    """The real ``simcore.pipeline.retrain`` on cheap passages, its campaigns on the Dask
+    cluster named by RETRAIN_DASK_SCHEDULER: the bridge's full inspected definition is
+    simulated, the gate passes, the new version is activated."""
+    with app_with(make_settings, "retrain_cheap",
+                  retrain_dask_scheduler=dask_cluster.scheduler_address) as c:
         resp = c.patch("/v1/bridges/paper-23m", headers=ADMIN,
                        json={"elastic_modulus_pa": 3.0e10, "area_m2": 8.6})
         assert resp.status_code == 200, resp.text
         bridge = resp.json()
         job = start(c, plan="table3", n_samples=MIN_RETRAIN_SAMPLES, seed=4, activate=True)
-        done = wait_job(c, job["id"], timeout_s=280)
+        progress = []
+        deadline = time.monotonic() + 280
+        while (now := c.get(f"/admin/jobs/{job['id']}", headers=ADMIN).json())["status"] in (
+                "queued", "running"):
+            assert time.monotonic() < deadline, now
+            progress.append(now["progress"])
+            time.sleep(0.2)
+        done = now
         assert done["status"] == "succeeded", done
+        assert any(0.0 < p < 0.75 for p in progress), "progress advances during the campaign"
+        assert progress == sorted(progress)
         assert done["gate"]["passed"] is True and done["gate"]["validation"]["n_samples"] == 40
         assert done["gate"]["active_model"] == "paper-23m/1"
         model = c.get(f"/v1/bridges/paper-23m/models/{job['version']}").json()
@@ -239,3 +273,5 @@ def test_retrain_through_simcore_pipeline(make_settings: Callable[..., Settings]
             assert simulated[name] == bridge[name], name
         answer = c.post("/v1/passages", json=PASSAGE).json()
         assert answer["model_version"] == job["version"]
+    ran = dask_cluster.scheduler.task_prefixes["evaluate_sample"].state_counts
+    assert ran["memory"] == MIN_RETRAIN_SAMPLES + 40, "every passage was simulated there"

@@ -35,14 +35,18 @@ def test_job_running_at_crash_is_failed_at_next_start(
 
 
 def test_next_version_skips_registered_and_on_disk(
-    make_settings: Callable[..., Settings], models_dir: Path
+    make_settings: Callable[..., Settings], models_dir: Path, tmp_path: Path
 ) -> None:
+    """On disk in either directory: the shipped MODELS_DIR and RETRAINED_MODELS_DIR."""
     (models_dir / "paper-23m" / "5").mkdir()
     (models_dir / "paper-23m" / ".campaigns").mkdir()
+    retrained = tmp_path / "retrained"
+    (retrained / "other" / "8").mkdir(parents=True)
     settings = make_settings()
     with TestClient(create_app(settings)):
         pass
     sessions = make_sessionmaker(make_engine(settings.database_url))
     with sessions() as session:
-        assert next_version(session, models_dir, "paper-23m") == "6"
-        assert next_version(session, models_dir, "other") == "1"
+        assert next_version(session, [models_dir, retrained], "paper-23m") == "6"
+        assert next_version(session, [models_dir, retrained], "other") == "9"
+        assert next_version(session, [models_dir], "other") == "1"
