@@ -46,10 +46,17 @@ class _Item:
 
 
 def _failure_reason(exc: BaseException) -> str:
-    """Exception type and the driver's short message (no SQL, no parameters)."""
-    if isinstance(exc, DBAPIError) and exc.orig is not None:
-        return f"{type(exc.orig).__name__}: {exc.orig}"
-    return type(exc).__name__
+    """What /health/ready may show of a failed commit: the driver's error class with SQLite's
+    message or PostgreSQL's SQLSTATE (e.g. 53100 disk full), never SQL, parameters or hosts."""
+    orig = exc.orig if isinstance(exc, DBAPIError) else None
+    if orig is None:
+        return type(exc).__name__
+    sqlstate = getattr(orig, "sqlstate", None)
+    if sqlstate:
+        return f"{type(orig).__name__} (SQLSTATE {sqlstate})"
+    if type(orig).__module__ == "sqlite3":
+        return f"{type(orig).__name__}: {orig}"
+    return type(orig).__name__
 
 
 def _settle(future: asyncio.Future[None], exc: BaseException | None) -> None:

@@ -102,3 +102,20 @@ def test_ready_follows_a_real_file_size_limit_in_uvicorn(tmp_path: Path, models_
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+def test_failure_reason_names_no_sql_no_host() -> None:
+    import sqlite3
+
+    import psycopg
+    from sqlalchemy.exc import DBAPIError, OperationalError
+
+    from app.writer import _failure_reason
+
+    full = OperationalError("INSERT INTO passages VALUES (?)", ("secret",),
+                            sqlite3.OperationalError("database or disk is full"))
+    assert _failure_reason(full) == "OperationalError: database or disk is full"
+    disk = DBAPIError("INSERT INTO passages", {}, psycopg.errors.DiskFull(
+        'could not extend file "base/16384/2619" on host "db.internal"'))
+    assert _failure_reason(disk) == "DiskFull (SQLSTATE 53100)"
+    assert _failure_reason(OSError("boom")) == "OSError"
