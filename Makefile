@@ -22,7 +22,8 @@ lint: install
 	$(BIN)/mypy simcore app
 
 # make serve PORT=8000 HOST=127.0.0.1 WORKERS=1 (several workers: use PostgreSQL, docs/service.md)
-HOST ?= 127.0.0.1
+# HOST only from the command line (a shell's HOST variable must not open the port to the network)
+HOST := 127.0.0.1
 PORT ?= 8000
 WORKERS ?= 1
 serve: install
