@@ -10,7 +10,7 @@ from datetime import UTC, datetime
 from typing import Any
 
 from fastapi.concurrency import run_in_threadpool
-from sqlalchemy import ColumnElement, Select, select, true
+from sqlalchemy import BigInteger, ColumnElement, Select, literal, select, true
 from sqlalchemy.orm import Session
 
 from app.errors import Conflict, InvalidInput, NotFound
@@ -193,10 +193,16 @@ def _monitoring(rt: Runtime, passages: list[tuple[PassageOut, Evaluation, Surrog
 
 
 def _after(order: ListOrder, seq: int | None) -> ColumnElement[bool]:
-    """Rows after ``seq`` in the listing order (all rows when ``seq`` is None)."""
+    """Rows after ``seq`` in the listing order (all rows when ``seq`` is None).
+
+    ``seq`` is bound as a 64-bit integer: PostgreSQL's ``seq`` column is 32-bit and a larger
+    cursor cast to it overflowed (a 500); compared as BIGINT it just matches no row (asc) or
+    every row (desc).
+    """
     if seq is None:
         return true()
-    return PassageRow.seq > seq if order == "asc" else PassageRow.seq < seq
+    bound = literal(seq, BigInteger())
+    return PassageRow.seq > bound if order == "asc" else PassageRow.seq < bound
 
 
 def _query(
