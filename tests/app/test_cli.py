@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -105,3 +107,18 @@ def test_serve_refuses_a_worker_count_out_of_range(capsys: pytest.CaptureFixture
         cli.main(["serve", "--workers", "0"])
     assert stop.value.code == 2
     assert "--workers must lie in 1..64, got 0" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="no make")
+def test_make_serve_passes_host_port_and_workers() -> None:
+    repo = Path(__file__).resolve().parents[2]
+    env = {k: v for k, v in os.environ.items() if k not in ("PORT", "WORKERS")}
+    env["HOST"] = "from-the-shell"
+    dry = subprocess.run(["make", "-n", "serve", "PORT=8123", "HOST=0.0.0.0", "WORKERS=2"],
+                         cwd=repo, capture_output=True, text=True, check=True, env=env)
+    assert dry.stdout.splitlines()[-1].endswith(
+        "-m app.cli serve --host 0.0.0.0 --port 8123 --workers 2")
+    default = subprocess.run(["make", "-n", "serve"], cwd=repo, capture_output=True, text=True,
+                             check=True, env=env)
+    assert default.stdout.splitlines()[-1].endswith(
+        "-m app.cli serve --host 127.0.0.1 --port 8000 --workers 1")
