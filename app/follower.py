@@ -29,9 +29,10 @@ def sync(rt: Runtime) -> bool:
     it did.
 
     The revision is read before the records, so a change committed meanwhile is picked up by
-    the next call.
+    the next call; :attr:`Runtime.cache_lock` keeps a change this process commits meanwhile
+    from being overwritten by the older records.
     """
-    with rt.sessions() as session:
+    with rt.cache_lock, rt.sessions() as session:
         revision = current(session)
         if revision == rt.revision:
             return False

@@ -6,6 +6,7 @@ revision (app.follower)."""
 from __future__ import annotations
 
 import asyncio
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import ParamSpec, TypeVar
@@ -42,6 +43,9 @@ class Runtime:
     exceedance_slots: asyncio.Semaphore = field(default_factory=lambda: asyncio.Semaphore(2))
     #: Service revision the caches were loaded at (app.follower); -1 before the first load.
     revision: int = -1
+    #: Held from the commit of a cache-changing transaction until its result is cached, and by
+    #: the follower while it reloads: a reload never overwrites a newer change of this process.
+    cache_lock: threading.RLock = field(default_factory=threading.RLock)
 
     def bridge(self, bridge_id: str) -> BridgeOut:
         """Cached bridge record.

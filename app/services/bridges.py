@@ -141,9 +141,10 @@ def create(session: Session, rt: Runtime, data: BridgeCreate) -> BridgeOut:
     session.add(row)
     session.flush()
     bump(session)
-    session.commit()
-    out = to_out(row)
-    rt.bridges[out.id] = out
+    with rt.cache_lock:
+        session.commit()
+        out = to_out(row)
+        rt.bridges[out.id] = out
     return out
 
 
@@ -207,7 +208,8 @@ def update(session: Session, rt: Runtime, bridge_id: str, data: BridgeUpdate) ->
         row.sensor_noise = sensor_noise(row.sensor_noise, data.sensor_noise)
     row.updated_at = now
     bump(session)
-    session.commit()
-    out = to_out(row)
-    rt.bridges[out.id] = out
+    with rt.cache_lock:
+        session.commit()
+        out = to_out(row)
+        rt.bridges[out.id] = out
     return out

@@ -211,7 +211,7 @@ def activate(
     refusal = gate_refusal(row) if require_gate else None
     if refusal is not None:
         raise Conflict(refusal)
-    with rt.models.activation_lock:
+    with rt.cache_lock, rt.models.activation_lock:
         try:
             model = load_verified(row, rt.settings.onnx_threads)
         except InvalidModel as exc:

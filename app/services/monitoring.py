@@ -161,8 +161,9 @@ def adopt(session: Session, rt: Runtime, bridge_id: str, note: str | None) -> Ad
         session.flush()
         rt.monitor.restart_epoch(session.connection(), bridge_id, adoption.model_version)
         bump(session)  # every process reloads the adopted state
-        session.commit()
-        rt.bridges[bridge_id] = to_out(row)
+        with rt.cache_lock:
+            session.commit()
+            rt.bridges[bridge_id] = to_out(row)
     return _adoption_out(adoption)
 
 
