@@ -194,7 +194,8 @@ class RequestMetrics:
             await self.app(scope, receive, send)
             return
         started = time.perf_counter()
-        status = 500
+        status: int | None = None
+        failed = False
 
         async def recording_send(message: Message) -> None:
             nonlocal status
@@ -204,12 +205,19 @@ class RequestMetrics:
 
         try:
             await self.app(scope, receive, recording_send)
+        except BaseException:
+            failed = True
+            raise
         finally:
+            if status is None:
+                status_class = "5xx" if failed else "none"  # none: the client left first
+            else:
+                status_class = f"{status // 100}xx"
             route = scope.get("route")
             template = getattr(route, "path", None) or UNMATCHED_ROUTE
-            self.metrics.requests.labels(
-                template, scope["method"], f"{status // 100}xx"
-            ).observe(time.perf_counter() - started)
+            self.metrics.requests.labels(template, scope["method"], status_class).observe(
+                time.perf_counter() - started
+            )
 
 
 router = APIRouter(tags=["health"])

@@ -63,7 +63,8 @@ class RequestContext:
         _request_id.set(request_id)
         scope.setdefault("state", {})["request_id"] = request_id
         started = time.perf_counter()
-        status = 500
+        status: int | None = None  # stays None when the client left before any answer
+        failed = False
 
         async def send_with_id(message: Message) -> None:
             nonlocal status
@@ -77,10 +78,15 @@ class RequestContext:
 
         try:
             await self.app(scope, receive, send_with_id)
+        except BaseException:
+            failed = True  # the server's error handler outside answers 500
+            raise
         finally:
+            if status is None and failed:
+                status = 500
             client = scope.get("client")
             request_log.info(
-                "%s %s %d", scope["method"], scope["path"], status,
+                "%s %s %s", scope["method"], scope["path"], status,
                 extra={"fields": {
                     "method": scope["method"],
                     "path": scope["path"],
