@@ -2,25 +2,33 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Path, Query, Request, Response
 from fastapi.exceptions import RequestValidationError
 
 from app.deps import AdminDep, RuntimeDep, SessionDep
 from app.schemas.bridges import BRIDGE_ID_PATTERN
-from app.schemas.common import ERROR_RESPONSES
+from app.schemas.common import error_responses
 from app.schemas.models import JobOut, RetrainIn
 from app.services import retrain as service
 from app.vocab import JobStatus
 
-router = APIRouter(prefix="/admin", tags=["admin"], responses=ERROR_RESPONSES)
+router = APIRouter(prefix="/admin", tags=["admin"], responses=error_responses(401, 403, 503))
 #: Most jobs one listing returns.
 MAX_JOBS_LISTED = 500
 JobId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$")]
 
 
-@router.post("/retrain", status_code=202)
+#: The 202 of a retrain names its job.
+_QUEUED: dict[int | str, dict[str, Any]] = {202: {
+    "description": "The job, queued.",
+    "headers": {"Location": {"description": "Path of the job (GET it to follow the job).",
+                             "schema": {"type": "string"}}},
+}}
+
+
+@router.post("/retrain", status_code=202, responses={**_QUEUED, **error_responses(409, 413)})
 def retrain(
     data: RetrainIn,
     request: Request,
@@ -59,14 +67,14 @@ def list_jobs(
     return service.list_jobs(session, bridge_id, status, limit)
 
 
-@router.get("/jobs/{job_id}")
+@router.get("/jobs/{job_id}", responses=error_responses(404))
 def get_job(job_id: JobId, session: SessionDep, _: AdminDep) -> JobOut:
     """Status (queued, running, succeeded, rejected, failed, cancelled), progress, the
     activation gate's result, metrics and error of a retrain job."""
     return service.get(session, job_id)
 
 
-@router.post("/jobs/{job_id}/cancel")
+@router.post("/jobs/{job_id}/cancel", responses=error_responses(404, 409))
 def cancel_job(job_id: JobId, session: SessionDep, rt: RuntimeDep, _: AdminDep) -> JobOut:
     """Cancel a queued or running job: it ends ``cancelled``, its worker process tree is
     killed and nothing is registered. 409 if the job has ended (or is registering its
