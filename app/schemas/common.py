@@ -11,10 +11,12 @@ from pydantic import (
     AfterValidator,
     AwareDatetime,
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Field,
     GetCoreSchemaHandler,
     GetJsonSchemaHandler,
+    Strict,
 )
 from pydantic.json_schema import JsonSchemaValue
 from pydantic_core import PydanticCustomError, core_schema
@@ -23,15 +25,21 @@ from app.errors import PROBLEM_MEDIA_TYPE
 
 
 class StrictModel(BaseModel):
-    """Request base: unknown fields and non-finite numbers are refused."""
+    """Request base: unknown fields, non-finite numbers and loose types are refused.
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    Strict types: a JSON number is a number (``300`` or ``300.0`` for a float, never
+    ``"300"`` or ``true``), a boolean is ``true``/``false``, an integer is no float and no
+    boolean. Datetimes are ISO 8601 strings (:data:`UtcSafeDatetime`).
+    """
+
+    model_config = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)
 
 
 def with_examples(*examples: dict[str, Any]) -> ConfigDict:
     """:class:`StrictModel` config plus OpenAPI request examples."""
     return ConfigDict(
-        extra="forbid", allow_inf_nan=False, json_schema_extra={"examples": list(examples)}
+        strict=True, extra="forbid", allow_inf_nan=False,
+        json_schema_extra={"examples": list(examples)},
     )
 
 
@@ -102,9 +110,19 @@ def _in_utc_range(value: datetime) -> datetime:
     return value
 
 
+def _iso_string(value: Any) -> Any:
+    if not isinstance(value, str | datetime):
+        raise PydanticCustomError("datetime_type", "Input should be an ISO 8601 string")
+    return value
+
+
 #: ISO 8601 datetime with a zone whose UTC instant lies in [UTC_MIN, UTC_MAX]; the value
-#: keeps the client's offset (idempotency hashes the request as sent).
-UtcSafeDatetime = Annotated[AwareDatetime, AfterValidator(_in_utc_range)]
+#: keeps the client's offset (idempotency hashes the request as sent). A string even in a
+#: strict model (FastAPI validates the parsed JSON, where a datetime is a string); numbers
+#: (Unix times) are refused.
+UtcSafeDatetime = Annotated[
+    AwareDatetime, Strict(False), BeforeValidator(_iso_string), AfterValidator(_in_utc_range)
+]
 
 
 class ErrorField(BaseModel):
