@@ -38,6 +38,7 @@ from app.routers import (
 )
 from app.runtime import Runtime
 from app.schemas.common import document_problems, error_responses
+from app.schemas.exceedance import document_sample_cap
 from app.services import bridges as bridge_service
 from app.services import models as model_service
 from app.services import retrain as retrain_service
@@ -137,6 +138,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_error_handlers(app)
     document_problems(app)
     document_open_access(app, settings)
+    document_sample_cap(app, settings.max_exceedance_samples)
     install_docs(app)
     for module in (health, bridges, models, passages, monitoring, exceedance, reliability, admin,
                    keys):
