@@ -27,7 +27,9 @@ def get_bridge(bridge_id: BridgeId, rt: RuntimeDep) -> BridgeOut:
     return rt.bridge(bridge_id)
 
 
-@router.post("", status_code=201)
+@router.post("", status_code=201, responses={201: {
+    "description": "Created", "headers": {"Location": {
+        "description": "URL of the new bridge", "schema": {"type": "string"}}}}})
 def create_bridge(
     data: BridgeCreate, session: SessionDep, rt: RuntimeDep, _: AdminDep, response: Response
 ) -> BridgeOut:

@@ -37,7 +37,11 @@ _ORDER = "asc: oldest first (default); desc: newest first"
     status_code=201,
     dependencies=[IngestScope],
     response_model=PassageOut,
-    responses={200: {"model": PassageOut, "description": "Idempotent replay: stored answer"}},
+    responses={
+        200: {"model": PassageOut, "description": "Idempotent replay: stored answer"},
+        201: {"description": "Evaluated and durably stored", "headers": {"Location": {
+            "description": "URL of the stored passage", "schema": {"type": "string"}}}},
+    },
 )
 async def post_passage(data: PassageIn, rt: RuntimeDep) -> JSONResponse:
     """Evaluate one passage; answered 201 (``Location`` its URL) only after it is durably

@@ -108,3 +108,9 @@ def test_since_after_until_names_the_field(client: TestClient) -> None:
                                               "until": "2026-12-13T00:00:00Z"})
     assert resp.status_code == 422
     assert [f["field"] for f in resp.json()["fields"]] == ["query.since"]
+
+
+def test_openapi_documents_location_on_201(client: TestClient) -> None:
+    paths = client.get("/openapi.json").json()["paths"]
+    for path in ("/v1/passages", "/v1/bridges"):
+        assert "Location" in paths[path]["post"]["responses"]["201"]["headers"], path
