@@ -43,27 +43,31 @@ def descendants(pid: int) -> set[int]:
     return found
 
 
-def group(pgid: int) -> set[int]:
-    """Live members of process group ``pgid``."""
-    return {p for p, (_, _, pgrp) in _live().items() if pgrp == pgid}
-
-
 def alive(pids: set[int]) -> set[int]:
     """Those of ``pids`` that still run (not zombies)."""
     return {p for p in pids if (stat := _stat(p)) is not None and stat[0] != "Z"}
 
 
 def worker_of(pid: int, timeout_s: float = 30.0) -> int:
-    """Pid of the retrain worker under ``pid``: the spawned descendant that leads its own
-    process group."""
+    """Pid of the retrain worker of the service ``pid``: its child started by multiprocessing's
+    spawn (the resource tracker is not one)."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        leaders = [p for p in descendants(pid) if (s := _stat(p)) is not None and s[2] == p
-                   and b"spawn_main" in _cmdline(p)]
-        if leaders:
-            return leaders[0]
+        workers = [p for p, (_, ppid, _) in _live().items()
+                   if ppid == pid and b"spawn_main" in _cmdline(p)]
+        if workers:
+            return workers[0]
         time.sleep(0.05)
     raise AssertionError(f"no retrain worker under process {pid} after {timeout_s} s")
+
+
+def job_tree(worker: int, children: int, timeout_s: float = 60.0) -> set[int]:
+    """The worker and its descendants, once it has at least ``children`` of them."""
+    deadline = time.monotonic() + timeout_s
+    while len(below := descendants(worker)) < children:
+        assert time.monotonic() < deadline, f"worker {worker} has only {sorted(below)} below"
+        time.sleep(0.05)
+    return {worker} | below
 
 
 def wait_gone(pids: set[int], timeout_s: float) -> set[int]:

@@ -19,7 +19,7 @@ from app.services import retrain as retrain_service
 from app.settings import Settings
 from tests.app.conftest import ADMIN
 from tests.app.modelfactory import build_model
-from tests.app.proctree import group, wait_gone, worker_of
+from tests.app.proctree import job_tree, wait_gone, worker_of
 from tests.app.routers.test_admin import TARGETS, app_with, sql, start, wait_job
 
 
@@ -42,11 +42,11 @@ def test_a_dying_worker_ends_failed_and_frees_the_bridge(
     the next retrain of the bridge is accepted."""
     with app_with(make_settings, target) as c:
         job = start(c)
-        worker = worker_of(os.getpid())
+        tree = job_tree(worker_of(os.getpid()), 1 if target == "retrain_dies" else 0)
         done = wait_job(c, job["id"], timeout_s=30)
         assert done["status"] == "failed" and done["error"] == error, done
         assert done["finished_at"] is not None
-        assert not wait_gone(group(worker), 5), "the worker's pool process is left running"
+        assert not wait_gone(tree, 5), "the worker's pool process is left running"
         again = c.post("/admin/retrain", headers=ADMIN,
                        json={"bridge_id": "paper-23m", "n_samples": 100})
         assert again.status_code == 202, again.text
@@ -110,8 +110,7 @@ def test_cancel_list_location_and_audit(
         assert resp.headers["location"] == f"/admin/jobs/{job['id']}"
         assert c.get(resp.headers["location"], headers=ADMIN).json()["id"] == job["id"]
         wait_running(c, job["id"])
-        worker = worker_of(os.getpid())
-        tree = group(worker)
+        tree = job_tree(worker_of(os.getpid()), 0)
         cancelled = c.post(f"/admin/jobs/{job['id']}/cancel", headers=ADMIN)
         assert cancelled.status_code == 200, cancelled.text
         assert cancelled.json()["status"] == "cancelled"

@@ -15,7 +15,7 @@ from pathlib import Path
 import httpx
 
 from tests.app.conftest import ADMIN, ADMIN_KEY
-from tests.app.proctree import alive, descendants, group, wait_gone, worker_of
+from tests.app.proctree import alive, descendants, job_tree, wait_gone, worker_of
 from tests.app.test_e2e_uvicorn import REPO, free_port
 
 #: Pool processes of the campaign (``retrainfactory.retrain_long``).
@@ -50,11 +50,7 @@ def start_campaign(base: str, server: subprocess.Popen[bytes]) -> tuple[str, set
     resp = httpx.post(f"{base}/admin/retrain", headers=ADMIN,
                       json={"bridge_id": "paper-23m", "plan": "table3", "n_samples": 100})
     assert resp.status_code == 202, resp.text
-    worker = worker_of(server.pid)
-    deadline = time.monotonic() + 60
-    while len(tree := group(worker)) < 1 + POOL:
-        assert time.monotonic() < deadline, f"the campaign pool never started: {tree}"
-        time.sleep(0.1)
+    tree = job_tree(worker_of(server.pid), POOL)
     return resp.json()["id"], tree | descendants(server.pid)
 
 
