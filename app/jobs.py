@@ -123,6 +123,8 @@ class JobRunner:
             args=(sender, self.target, self._url, job_id, kwargs, os.getpid()),
             name=f"retrain-{job_id}",
         )
+        # Started from this thread, which waits for the worker to end: the kernel's parent-death
+        # signal (app.worker) fires when the thread that started the process exits.
         with self._lock:  # a cancel or shutdown sees either no process or a started one
             if self._stopping or job_id in self._cancelled:
                 return "error", "cancelled before its worker started"
