@@ -38,6 +38,7 @@ from sqlalchemy.exc import SQLAlchemyError
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.orm import BridgeRow, JobRow
+from app.schemas.common import error_responses
 from app.vocab import JobStatus
 
 log = logging.getLogger(__name__)
@@ -220,7 +221,7 @@ class RequestMetrics:
             )
 
 
-router = APIRouter(tags=["health"])
+router = APIRouter(tags=["health"], responses=error_responses(401, 403))
 
 
 @router.get(

@@ -8,10 +8,10 @@ from fastapi import APIRouter, Path, Response
 
 from app.deps import AdminDep, ReadScope, RuntimeDep, SessionDep
 from app.schemas.bridges import BRIDGE_ID_PATTERN, BridgeCreate, BridgeOut, BridgeUpdate
-from app.schemas.common import ERROR_RESPONSES
+from app.schemas.common import error_responses
 from app.services import bridges as service
 
-router = APIRouter(prefix="/v1/bridges", tags=["bridges"], responses=ERROR_RESPONSES)
+router = APIRouter(prefix="/v1/bridges", tags=["bridges"], responses=error_responses(401, 403))
 BridgeId = Annotated[str, Path(pattern=BRIDGE_ID_PATTERN, examples=["paper-23m"])]
 
 
@@ -21,13 +21,13 @@ def list_bridges(rt: RuntimeDep) -> list[BridgeOut]:
     return sorted(rt.bridges.values(), key=lambda b: b.id)
 
 
-@router.get("/{bridge_id}", dependencies=[ReadScope])
+@router.get("/{bridge_id}", dependencies=[ReadScope], responses=error_responses(404))
 def get_bridge(bridge_id: BridgeId, rt: RuntimeDep) -> BridgeOut:
     """One bridge."""
     return rt.bridge(bridge_id)
 
 
-@router.post("", status_code=201, responses={201: {
+@router.post("", status_code=201, responses={**error_responses(409, 413, 503), 201: {
     "description": "Created", "headers": {"Location": {
         "description": "URL of the new bridge", "schema": {"type": "string"}}}}})
 def create_bridge(
@@ -39,7 +39,7 @@ def create_bridge(
     return created
 
 
-@router.patch("/{bridge_id}")
+@router.patch("/{bridge_id}", responses=error_responses(404, 413, 503))
 def update_bridge(
     bridge_id: BridgeId, data: BridgeUpdate, session: SessionDep, rt: RuntimeDep, _: AdminDep
 ) -> BridgeOut:

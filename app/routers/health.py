@@ -9,9 +9,9 @@ from sqlalchemy import text
 from app.deps import RuntimeDep
 from app.errors import ServiceUnavailable
 from app.runtime import Runtime
-from app.schemas.common import ERROR_RESPONSES
+from app.schemas.common import error_responses
 
-router = APIRouter(prefix="/health", tags=["health"])
+router = APIRouter(prefix="/health", tags=["health"], responses=error_responses())
 
 
 @router.get("/live")
@@ -29,7 +29,7 @@ def _db_ok(rt: Runtime) -> bool:
     return True
 
 
-@router.get("/ready", responses={503: ERROR_RESPONSES[503]})
+@router.get("/ready", responses=error_responses(503))
 async def ready(rt: RuntimeDep) -> dict[str, object]:
     """Ready when the database answers, the passage writer's last commit succeeded and at
     least one model is loaded (503 otherwise; a failed commit, e.g. on a full disk, keeps it

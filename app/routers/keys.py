@@ -17,7 +17,7 @@ router = APIRouter(
 KeyId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$")]
 
 
-@router.post("", status_code=201)
+@router.post("", status_code=201, responses=error_responses(413))
 def create_key(data: KeyCreate, session: SessionDep, response: Response, _: AdminDep) -> KeyCreated:
     """Create a key with the given scopes; 201 with the key, shown this once (only its sha256
     is stored)."""

@@ -8,12 +8,13 @@ from fastapi import APIRouter, Path
 
 from app.deps import AdminDep, ReadScope, RuntimeDep, SessionDep
 from app.routers.bridges import BridgeId
-from app.schemas.common import ERROR_RESPONSES
+from app.schemas.common import error_responses
 from app.schemas.models import ModelOut
 from app.services import models as service
 
 router = APIRouter(
-    prefix="/v1/bridges/{bridge_id}/models", tags=["models"], responses=ERROR_RESPONSES
+    prefix="/v1/bridges/{bridge_id}/models", tags=["models"],
+    responses=error_responses(401, 403, 404),
 )
 Version = Annotated[str, Path(pattern=r"^[A-Za-z0-9._-]{1,64}$", examples=["1"])]
 
@@ -32,7 +33,7 @@ def get_model(
     return service.get_model(session, rt, bridge_id, version)
 
 
-@router.post("/{version}/activate")
+@router.post("/{version}/activate", responses=error_responses(409, 503))
 def activate_model(
     bridge_id: BridgeId, version: Version, session: SessionDep, rt: RuntimeDep, _: AdminDep
 ) -> ModelOut:

@@ -9,7 +9,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, StreamingResponse
 
 from app.deps import IngestScope, ReadScope, RuntimeDep, SessionDep
-from app.schemas.common import ERROR_RESPONSES, UtcSafeDatetime
+from app.schemas.common import UtcSafeDatetime, error_responses
 from app.schemas.passages import (
     PASSAGE_ID_PATTERN,
     Cursor,
@@ -24,12 +24,16 @@ from app.schemas.passages import (
 from app.services import passages as service
 from app.vocab import Verdict
 
-router = APIRouter(prefix="/v1/passages", tags=["passages"], responses=ERROR_RESPONSES)
+router = APIRouter(prefix="/v1/passages", tags=["passages"],
+                   responses=error_responses(401, 403))
 _WINDOW = " (ISO 8601 with zone; 1970-01-01T00:00:00Z to 9999-12-30T23:59:59Z in UTC)"
 _SINCE = "passed_at >= since" + _WINDOW
 _UNTIL = "passed_at < until" + _WINDOW
 _CURSOR = "next_cursor of the previous page (same filters and order)"
 _ORDER = "asc: oldest first (default); desc: newest first"
+#: Unknown bridge (404), idempotency conflict or no active model (409), body above the cap
+#: (413), failed database write (503).
+_INGEST_ERRORS = error_responses(404, 409, 413, 503)
 
 
 @router.post(
@@ -38,6 +42,7 @@ _ORDER = "asc: oldest first (default); desc: newest first"
     dependencies=[IngestScope],
     response_model=PassageOut,
     responses={
+        **_INGEST_ERRORS,
         200: {"model": PassageOut, "description": "Idempotent replay: stored answer"},
         201: {"description": "Evaluated and durably stored", "headers": {"Location": {
             "description": "URL of the stored passage", "schema": {"type": "string"}}}},
@@ -54,7 +59,7 @@ async def post_passage(data: PassageIn, rt: RuntimeDep) -> JSONResponse:
 
 
 @router.post("/batch", status_code=201, response_model=PassageBatchOut,
-             dependencies=[IngestScope])
+             dependencies=[IngestScope], responses=_INGEST_ERRORS)
 async def post_batch(data: PassageBatchIn, rt: RuntimeDep) -> JSONResponse:
     """Evaluate up to 1000 passages, stored in one transaction (all or none).
 
@@ -99,7 +104,8 @@ def list_passages(
     return JSONResponse({"items": items, "next_cursor": next_cursor})
 
 
-@router.get("/{passage_id}", response_model=PassageOut, dependencies=[ReadScope])
+@router.get("/{passage_id}", response_model=PassageOut, dependencies=[ReadScope],
+            responses=error_responses(404))
 def get_passage(
     passage_id: Annotated[str, Path(pattern=PASSAGE_ID_PATTERN)], session: SessionDep
 ) -> JSONResponse:

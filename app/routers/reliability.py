@@ -8,7 +8,7 @@ from fastapi import APIRouter, Path, Query
 
 from app.deps import ReadScope, RuntimeDep
 from app.schemas.bridges import BRIDGE_ID_PATTERN
-from app.schemas.common import ERROR_RESPONSES
+from app.schemas.common import error_responses
 from app.schemas.reliability import (
     ReliabilityIn,
     ReliabilityOut,
@@ -22,16 +22,17 @@ from app.services.reliability import (
     compute_speed_limits,
 )
 
-router = APIRouter(tags=["reliability"], responses=ERROR_RESPONSES, dependencies=[ReadScope])
+router = APIRouter(tags=["reliability"], responses=error_responses(401, 403, 404, 409),
+                   dependencies=[ReadScope])
 
 
-@router.post("/v1/reliability")
+@router.post("/v1/reliability", responses=error_responses(413))
 async def reliability(data: ReliabilityIn, rt: RuntimeDep) -> ReliabilityOut:
     """P(criterion exceeded) per passage and over a period, by the method asked for."""
     return await rt.run_query(compute_reliability, rt, data)
 
 
-@router.post("/v1/sensitivity")
+@router.post("/v1/sensitivity", responses=error_responses(413))
 async def sensitivity(data: SensitivityIn, rt: RuntimeDep) -> SensitivityOut:
     """Sobol first-order and total indices of one passage's response."""
     return await rt.run_query(compute_sensitivity, rt, data)

@@ -172,11 +172,6 @@ def error_responses(*codes: int) -> dict[int | str, dict[str, Any]]:
     }
 
 
-#: Every problem a route of the first API version could give; routes now list their own with
-#: :func:`error_responses`.
-ERROR_RESPONSES = error_responses(401, 403, 404, 409, 413, 503)
-
-
 def document_problems(app: FastAPI) -> None:
     """Add :class:`Problem` (and :class:`ErrorField`) to the app's OpenAPI components, where
     :func:`error_responses` refers to it."""

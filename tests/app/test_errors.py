@@ -118,6 +118,24 @@ def test_streamed_body_above_the_cap_is_413(make_settings: Callable[..., Setting
     assert body["detail"] == "request body above the allowed 2048 bytes"
 
 
+def test_openapi_lists_only_each_routes_problems(client: TestClient) -> None:
+    spec = client.get("/openapi.json").json()
+    problem_ref = {"$ref": "#/components/schemas/Problem"}
+    for path, operations in spec["paths"].items():
+        for method, operation in operations.items():
+            errors = {code: r for code, r in operation["responses"].items() if code[0] in "45"}
+            assert {"422", "500"} <= errors.keys(), (method, path)
+            for code, response in errors.items():
+                assert response["content"] == {PROBLEM_MEDIA_TYPE: {"schema": problem_ref}}, (
+                    method, path, code)
+    assert set(spec["paths"]["/health/live"]["get"]["responses"]) == {"200", "422", "500"}
+    assert "409" in spec["paths"]["/v1/bridges"]["post"]["responses"]
+    assert "409" not in spec["paths"]["/v1/bridges/{bridge_id}"]["get"]["responses"]
+    schemas = spec["components"]["schemas"]
+    assert "HTTPValidationError" not in schemas
+    assert set(schemas["Problem"]["required"]) == PROBLEM_MEMBERS
+
+
 @pytest.fixture
 def live_server(make_settings: Callable[..., Settings]) -> Iterator[tuple[FastAPI, int]]:
     """The app on a real uvicorn in this process, with two routes that raise."""
