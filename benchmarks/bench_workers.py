@@ -114,6 +114,7 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="bench-workers-"))
     models, model_label = models_source(work)
     pg = Postgres(work / "pg")
+    load = os.getloadavg()[0]
     try:
         results = {n: run(n, pg, models, args.requests) for n in (1, 2)}
     finally:
@@ -128,7 +129,9 @@ def main() -> None:
 /v1/passages from 32 keep-alive clients back to back (after 200 warm-up requests) against
 `python -m app.cli serve --workers n` on one PostgreSQL 16 database (pgserver, local socket);
 model: {model_label}; {os.cpu_count()} cores ({platform.processor() or platform.machine()}),
-the load generator on the same cores.
+the load generator and PostgreSQL on the same cores; 1-minute load average at the start
+{load:.1f} (other processes share the cores: with 2 cores and the generator beside them, a
+second worker has no idle core to use, so the two rows measure the sharing, not scaling).
 
 | workers | requests | passages/s | errors | acknowledged ids stored |
 |---|---|---|---|---|
