@@ -26,8 +26,9 @@ log = logging.getLogger(__name__)
 #: ``"ok"`` (payload: the model directory), ``"rejected"`` (payload: the gate result as JSON)
 #: or ``"error"`` (payload: the error message).
 FinishCallback = Callable[[str, str, str], None]
-#: How long a worker may take to exit after it sent its outcome, s.
-EXIT_GRACE_S = 10.0
+#: How long a worker may take to exit after it sent its outcome, s; then its tree is killed
+#: (a pool still running a task would keep it alive).
+EXIT_GRACE_S = 5.0
 
 
 def exit_text(exitcode: int | None) -> str:

@@ -83,13 +83,11 @@ def resolve_target(target: str) -> Callable[..., Path]:
 def gate_rejection(exc: BaseException) -> dict[str, Any] | None:
     """The gate result of a ``simcore.surrogate.gate.GateRejected``, else ``None``.
 
-    simcore is imported only here, in the worker process, and only once a target failed.
+    simcore is never imported here: a target that did not import the gate cannot have raised
+    its exception (and importing it would take seconds after a failure).
     """
-    try:
-        from simcore.surrogate.gate import GateRejected
-    except ImportError:  # pragma: no cover - simcore is installed with the service
-        return None
-    if not isinstance(exc, GateRejected):
+    gate = sys.modules.get("simcore.surrogate.gate")
+    if gate is None or not isinstance(exc, gate.GateRejected):
         return None
     result: dict[str, Any] = exc.result.model_dump(mode="json")
     return result

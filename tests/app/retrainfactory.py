@@ -17,7 +17,8 @@ service passes) and runs in the spawned worker process, so simcore is imported l
 - :func:`retrain_long` runs a real campaign of 10 000 cheap passages on a pool of 2 processes
   (minutes), for tests that stop or kill the service while it runs;
 - :func:`retrain_dies` starts a process pool, then exits with ``os._exit(3)`` (the pool
-  worker keeps the result pipe open); :func:`retrain_killed` kills itself with SIGKILL.
+  worker keeps the result pipe open); :func:`retrain_killed` kills itself with SIGKILL;
+  :func:`retrain_hangs` raises while its pool still runs a task, so its process cannot exit.
 """
 
 from __future__ import annotations
@@ -184,3 +185,14 @@ def retrain_killed(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples:
     time.sleep(1.0)
     os.kill(os.getpid(), signal.SIGKILL)
     raise AssertionError("unreachable")
+
+
+def retrain_hangs(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: int, seed: int,
+                  models_dir: Path, version: str, progress: Progress = None,
+                  active_model_dir: Path | None = None) -> Path:
+    """Fails while a pool task runs on for an hour: the worker reports the error, then its exit
+    waits for the pool."""
+    pool = ProcessPoolExecutor(max_workers=1)
+    pool.submit(time.sleep, 3600)
+    time.sleep(1.0)
+    raise RuntimeError("campaign failed, its pool still busy")

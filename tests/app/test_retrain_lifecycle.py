@@ -33,16 +33,18 @@ def wait_running(client: TestClient, job_id: str, timeout_s: float = 30.0) -> No
 @pytest.mark.parametrize(("target", "error"), [
     ("retrain_dies", "worker process exited with code 3 without reporting an outcome"),
     ("retrain_killed", "worker process killed by signal SIGKILL"),
+    ("retrain_hangs", "RuntimeError: campaign failed, its pool still busy"),
 ])
 def test_a_dying_worker_ends_failed_and_frees_the_bridge(
     make_settings: Callable[..., Settings], target: str, error: str,
 ) -> None:
-    """os._exit with a pool worker holding the result pipe (the old runner waited on that pipe
-    forever), or SIGKILL: the job ends failed with the reason, the pool worker is killed and
-    the next retrain of the bridge is accepted."""
+    """os._exit with a pool worker alive, SIGKILL, or an error while the pool still works (the
+    old runner waited for that worker's exit for ever, the job stayed running): the job ends
+    failed with the reason, the pool process is killed and the next retrain of the bridge is
+    accepted."""
     with app_with(make_settings, target) as c:
         job = start(c)
-        tree = job_tree(worker_of(os.getpid()), 1 if target == "retrain_dies" else 0)
+        tree = job_tree(worker_of(os.getpid()), 0 if target == "retrain_killed" else 1)
         done = wait_job(c, job["id"], timeout_s=30)
         assert done["status"] == "failed" and done["error"] == error, done
         assert done["finished_at"] is not None
