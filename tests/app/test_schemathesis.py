@@ -29,10 +29,12 @@ from tests.app.conftest import ADMIN, ADMIN_KEY
 from tests.app.modelfactory import build_model
 
 #: Generated requests per operation and generation mode (hypothesis may stop earlier when an
-#: operation has fewer distinct requests); the costly ones get fewer.
-MAX_EXAMPLES = 42
-COSTLY = {"POST /admin/retrain": 10, "POST /v1/reliability": 25, "POST /v1/sensitivity": 25,
-          "GET /v1/bridges/{bridge_id}/speed-limits": 15, "POST /v1/exceedance": 30}
+#: operation has fewer distinct requests); the slowest per request get fewer (measured: a
+#: retrain starts a worker process, /metrics reads the database, writes fsync).
+MAX_EXAMPLES = 44
+COSTLY = {"POST /admin/retrain": 10, "GET /metrics": 15, "POST /v1/admin/keys": 20,
+          "POST /v1/bridges": 25, "PATCH /v1/bridges/{bridge_id}": 25,
+          "GET /v1/bridges/{bridge_id}/speed-limits": 25}
 #: Cases each generation mode must reach (both together at least 2000).
 MIN_CASES_PER_MODE = 1000
 #: A request valid by the JSON schema may still break a rule the schema cannot state: a
