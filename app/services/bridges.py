@@ -10,6 +10,7 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from app.audit import audit
 from app.errors import Conflict, InvalidInput, NotFound
 from app.limits import LIMIT_NAMES, admin_basis, code_basis, resolve_bases
 from app.orm import BridgeRow, utcnow
@@ -145,6 +146,7 @@ def create(session: Session, rt: Runtime, data: BridgeCreate) -> BridgeOut:
         session.commit()
         out = to_out(row)
         rt.bridges[out.id] = out
+    audit("bridge.created", bridge_id=out.id, fields=data.model_dump(mode="json"))
     return out
 
 
@@ -212,4 +214,6 @@ def update(session: Session, rt: Runtime, bridge_id: str, data: BridgeUpdate) ->
         session.commit()
         out = to_out(row)
         rt.bridges[out.id] = out
+    audit("bridge.updated", bridge_id=bridge_id, changes=data.model_dump(mode="json",
+                                                                         exclude_none=True))
     return out

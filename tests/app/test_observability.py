@@ -84,3 +84,19 @@ def test_log_config_writes_json_for_uvicorn_and_the_app() -> None:
     assert config["loggers"]["uvicorn.access"]["propagate"] is False
     record = logging.LogRecord("x", logging.ERROR, __file__, 1, "boom %s", ("now",), None)
     assert json.loads(JsonFormatter().format(record))["message"] == "boom now"
+
+
+def test_bridge_create_and_patch_are_audited(client: TestClient, log_lines: io.StringIO) -> None:
+    new = {"id": "girder-24m", "name": "24 m", "span_m": 24.0, "elastic_modulus_pa": 3.4e10,
+           "damping_ratio": 0.02}
+    assert client.post("/v1/bridges", json=new,
+                       headers={**ADMIN, "X-Request-ID": "c-1"}).status_code == 201
+    assert client.patch("/v1/bridges/girder-24m", json={"damping_ratio": 0.025},
+                        headers={**ADMIN, "X-Request-ID": "p-1"}).status_code == 200
+    audit = [line for line in _lines(log_lines) if line["logger"] == "bridgesafe.audit"]
+    assert [(a["audit"]["event"], a["request_id"]) for a in audit] == [  # type: ignore[index]
+        ("bridge.created", "c-1"), ("bridge.updated", "p-1")]
+    created, updated = (a["audit"] for a in audit)
+    assert created["bridge_id"] == "girder-24m"  # type: ignore[index]
+    assert created["fields"]["span_m"] == 24.0  # type: ignore[index]
+    assert updated["changes"] == {"damping_ratio": 0.025}  # type: ignore[index]
