@@ -223,6 +223,7 @@ def activate(
         session.commit()
         rt.models.swap(model)
         rt.bridges[bridge_id] = to_out(bridge)
+    audit("model.activated", bridge_id=bridge_id, version=version, sha256=row.sha256)
     return _out(row, rt, True)
 
 

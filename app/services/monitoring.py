@@ -8,6 +8,7 @@ import numpy as np
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
+from app.audit import audit
 from app.errors import Conflict, InvalidInput, NotFound
 from app.monitoring import posterior
 from app.monitoring.monitor import Epoch, Likelihood
@@ -164,6 +165,8 @@ def adopt(session: Session, rt: Runtime, bridge_id: str, note: str | None) -> Ad
         with rt.cache_lock:
             session.commit()
             rt.bridges[bridge_id] = to_out(row)
+    audit("state.adopted", bridge_id=bridge_id, adoption_id=adoption.id,
+          n_passages=n_passages, previous=adoption.previous, adopted=adoption.adopted)
     return _adoption_out(adoption)
 
 
@@ -212,4 +215,5 @@ def acknowledge(session: Session, rt: Runtime, bridge_id: str, alert_id: str,
         row.acknowledged_at = utcnow()
         row.acknowledgement_note = note
         session.commit()
+    audit("alert.acknowledged", bridge_id=bridge_id, alert_id=alert_id, note=note)
     return _alert_out(row)

@@ -100,3 +100,15 @@ def test_bridge_create_and_patch_are_audited(client: TestClient, log_lines: io.S
     assert created["bridge_id"] == "girder-24m"  # type: ignore[index]
     assert created["fields"]["span_m"] == 24.0  # type: ignore[index]
     assert updated["changes"] == {"damping_ratio": 0.025}  # type: ignore[index]
+
+
+def test_a_model_activation_is_audited(client: TestClient, log_lines: io.StringIO) -> None:
+    resp = client.post("/v1/bridges/paper-23m/models/1/activate",
+                       headers={**ADMIN, "X-Request-ID": "act-1"})
+    assert resp.status_code == 200
+    audit = [line for line in _lines(log_lines) if line["logger"] == "bridgesafe.audit"]
+    assert [(a["audit"]["event"], a["request_id"]) for a in audit] == [  # type: ignore[index]
+        ("model.activated", "act-1")]
+    activated = audit[0]["audit"]
+    assert activated["bridge_id"] == "paper-23m" and activated["version"] == "1"  # type: ignore[index]
+    assert len(activated["sha256"]) == 64  # type: ignore[index,arg-type]

@@ -91,7 +91,15 @@ def test_a_damaged_stream_raises_an_alert_within_30_passages_and_the_posterior_f
     assert abs(e["mean"] / truth - 1) < 0.03
 
 
-def test_adopting_the_posterior_changes_later_predictions(client: TestClient) -> None:
+def audited(caplog: pytest.LogCaptureFixture, event: str) -> list[dict[str, object]]:
+    """The audit members of the ``event`` lines logged so far."""
+    return [r.audit for r in caplog.records  # type: ignore[attr-defined]
+            if r.name == "bridgesafe.audit" and r.audit["event"] == event]  # type: ignore[attr-defined]
+
+
+def test_adopting_the_posterior_changes_later_predictions(
+        client: TestClient, caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level("INFO", logger="bridgesafe.audit")
     passages, _ = stream("e090-n200-seed402")
     post_all(client, passages[:100])
     before = client.post("/v1/passages", json={"bridge_id": "paper-23m", "speed_kmh": 300.0})
@@ -100,6 +108,8 @@ def test_adopting_the_posterior_changes_later_predictions(client: TestClient) ->
     resp = client.post(f"{BRIDGE}/state/adopt", json={"note": "test"}, headers=ADMIN)
     assert resp.status_code == 201, resp.text
     adoption = resp.json()
+    [line] = audited(caplog, "state.adopted")
+    assert line["adoption_id"] == adoption["id"] and line["adopted"] == adoption["adopted"]
     assert adoption["adopted"]["elastic_modulus_pa"] == pytest.approx(learnt["mean"])
     assert adoption["previous"]["elastic_modulus_pa"] == 34.5e9 and adoption["n_passages"] == 100
     bridge = client.get(BRIDGE).json()
@@ -144,7 +154,8 @@ def test_alerts_and_state_survive_a_restart(shipped: Callable[[], TestClient]) -
         assert c.get(f"{BRIDGE}/state").json()["n_passages"] == 80
 
 
-def test_acknowledging_an_alert(client: TestClient) -> None:
+def test_acknowledging_an_alert(client: TestClient, caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level("INFO", logger="bridgesafe.audit")
     passages, _ = stream("e090-n200-seed402")
     post_all(client, passages[:20])
     alert = client.get(f"{BRIDGE}/alerts").json()[0]
@@ -154,6 +165,7 @@ def test_acknowledging_an_alert(client: TestClient) -> None:
     assert resp.status_code == 200
     assert resp.json()["status"] == "acknowledged" and resp.json()["acknowledgement_note"] == \
         "inspected"
+    assert [line["alert_id"] for line in audited(caplog, "alert.acknowledged")] == [alert["id"]]
     assert client.post(url, headers=ADMIN).status_code == 409
     assert client.post(f"{BRIDGE}/alerts/{'0' * 32}/acknowledge", headers=ADMIN).status_code \
         == 404
