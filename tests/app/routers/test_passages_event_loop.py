@@ -31,30 +31,31 @@ def test_health_stays_fast_during_a_1000_passage_batch(tmp_path: Path, models_di
             idle = statistics.median(_live_latency_s(http) for _ in range(50))
             done = threading.Event()
             statuses: list[int] = []
+            batch_s: list[float] = []
 
             def post_batches() -> None:
                 with httpx.Client(base_url=base, timeout=60) as poster:
                     for _ in range(3):
+                        began = time.perf_counter()
                         statuses.append(poster.post("/v1/passages/batch", json=BATCH).status_code)
+                        batch_s.append(time.perf_counter() - began)
                 done.set()
 
             poster = threading.Thread(target=post_batches)
-            start = time.perf_counter()
             poster.start()
             busy: list[float] = []
             while not done.is_set():
                 busy.append(_live_latency_s(http))
                 time.sleep(0.002)
-            elapsed = time.perf_counter() - start
             poster.join()
         assert statuses == [201, 201, 201]
-        # Share of the batches' time in which /health/live waited 10 idle medians or more:
-        # evaluated on the event loop, each batch held it for the whole evaluation (about
-        # 200 ms against a 4.5 ms idle median, share near 1); in the thread pool it waits
-        # for the GIL, the body's validation and the scheduler only.
-        slow = max(10 * idle, 0.02)
-        blocked_share = sum(t for t in busy if t > slow) / elapsed
-        assert blocked_share < 0.5, (idle, max(busy), blocked_share)
+        # Evaluated on the event loop, a batch holds it for its whole evaluation, so one
+        # /health/live waits for about half of the batch's round trip (measured 0.50 on a
+        # quiet machine with the old code); in the thread pool it waits only for the body's
+        # validation and its turns at the GIL (0.24). The bound lies between, as a ratio to
+        # the batch's own duration so that the machine's speed cancels.
+        longest = max(busy)
+        assert longest < 0.36 * statistics.median(batch_s), (idle, longest, batch_s)
     finally:
         proc.terminate()
         proc.wait(timeout=30)
