@@ -14,8 +14,10 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
+# Two pytest workers (pytest-xdist) on the machine's 2 cores; hypothesis keeps its files out
+# of the checkout.
 test: install
-	$(BIN)/python -m pytest -q
+	HYPOTHESIS_STORAGE_DIRECTORY=$${TMPDIR:-/tmp}/bridgesafe-hypothesis $(BIN)/python -m pytest -q -n 2
 
 lint: install
 	$(BIN)/ruff check simcore app tests benchmarks

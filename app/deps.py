@@ -42,7 +42,7 @@ api_key_header = APIKeyHeader(
     name="X-API-Key",
     scheme_name="ApiKey",
     auto_error=False,
-    description="A client key created by POST /v1/admin/keys, or ADMIN_API_KEY (every "
+    description="A client key created by POST /admin/keys, or ADMIN_API_KEY (every "
     "scope). Scopes: ingest, read, admin (admin implies both). With REQUIRE_API_KEYS false "
     "(the default) ingest and read routes are open and admin routes need an admin key.",
 )

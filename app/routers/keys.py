@@ -12,7 +12,7 @@ from app.schemas.keys import KeyCreate, KeyCreated, KeyOut
 from app.services import keys as service
 
 router = APIRouter(
-    prefix="/v1/admin/keys", tags=["admin"], responses=error_responses(401, 403, 503)
+    prefix="/admin/keys", tags=["admin"], responses=error_responses(401, 403, 503)
 )
 KeyId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$")]
 

@@ -47,7 +47,7 @@ def test_open_mode_still_checks_a_given_key(client: TestClient) -> None:
     assert wrong.status_code == 401
     assert (wrong.json()["error"], wrong.json()["detail"]) == (
         "unauthorized", "missing or wrong X-API-Key")
-    ingest = client.post("/v1/admin/keys", json={"name": "s", "scopes": ["ingest"]},
+    ingest = client.post("/admin/keys", json={"name": "s", "scopes": ["ingest"]},
                          headers=ADMIN).json()["key"]
     assert client.get("/v1/bridges", headers={"X-API-Key": ingest}).status_code == 403
     assert client.post(ACTIVATE).status_code == 401, "admin needs an admin key in open mode too"
@@ -63,7 +63,7 @@ def test_required_mode_needs_a_key_on_every_route_but_health_and_docs(
                              ("GET", "/v1/bridges/paper-23m/speed-limits"),
                              ("POST", "/v1/passages"), ("POST", "/v1/exceedance"),
                              ("POST", "/v1/reliability"), ("GET", "/metrics"),
-                             ("GET", "/v1/admin/keys")]:
+                             ("GET", "/admin/keys")]:
             resp = c.request(method, path, json={})
             assert resp.status_code == 401, (method, path, resp.text)
         assert c.post("/v1/passages", json=PASSAGE, headers=ADMIN).status_code == 201
@@ -76,12 +76,12 @@ def test_stored_admin_key_works_without_the_bootstrap_key(
     """Admin is disabled (503) only while no admin credential exists at all."""
     settings = make_settings(admin_api_key=None)
     with TestClient(create_app(settings)) as c:
-        assert c.get("/v1/admin/keys").status_code == 503
+        assert c.get("/admin/keys").status_code == 503
         with c.app.state.runtime.sessions() as session:  # type: ignore[attr-defined]
             key = key_service.create(session, KeyCreate(name="ops", scopes=["admin"])).key
-        assert c.get("/v1/admin/keys", headers={"X-API-Key": key}).status_code == 200
-        assert c.get("/v1/admin/keys").status_code == 401
-        assert c.get("/v1/admin/keys", headers=ADMIN).status_code == 401
+        assert c.get("/admin/keys", headers={"X-API-Key": key}).status_code == 200
+        assert c.get("/admin/keys").status_code == 401
+        assert c.get("/admin/keys", headers=ADMIN).status_code == 401
 
 
 @pytest.mark.parametrize("required", [False, True])
@@ -104,7 +104,7 @@ def test_openapi_declares_the_key_scheme_and_each_route_scope(
         ("POST", "/v1/exceedance"): "read", ("POST", "/v1/sensitivity"): "read",
         ("GET", "/v1/bridges/{bridge_id}/speed-limits"): "read", ("GET", "/metrics"): "read",
         ("PATCH", "/v1/bridges/{bridge_id}"): "admin", ("POST", "/admin/retrain"): "admin",
-        ("POST", "/v1/admin/keys"): "admin", ("DELETE", "/v1/admin/keys/{key_id}"): "admin",
+        ("POST", "/admin/keys"): "admin", ("DELETE", "/admin/keys/{key_id}"): "admin",
     }
     for route, scope in expected.items():
         optional = [{}] if scope != "admin" and not required else []

@@ -55,7 +55,7 @@ def test_one_json_line_per_request(client: TestClient, log_lines: io.StringIO) -
 
 
 def test_audit_line_carries_the_request_id(client: TestClient, log_lines: io.StringIO) -> None:
-    resp = client.post("/v1/admin/keys", json={"name": "station-1", "scopes": ["ingest"]},
+    resp = client.post("/admin/keys", json={"name": "station-1", "scopes": ["ingest"]},
                        headers={**ADMIN, "X-Request-ID": "admin-7"})
     assert resp.status_code == 201, resp.text
     audit = [line for line in _lines(log_lines) if line["logger"] == "bridgesafe.audit"]

@@ -32,7 +32,7 @@ from tests.app.modelfactory import build_model
 #: operation has fewer distinct requests); the slowest per request get fewer (measured: a
 #: retrain starts a worker process, /metrics reads the database, writes fsync).
 MAX_EXAMPLES = 44
-COSTLY = {"POST /admin/retrain": 10, "GET /metrics": 15, "POST /v1/admin/keys": 20,
+COSTLY = {"POST /admin/retrain": 10, "GET /metrics": 15, "POST /admin/keys": 20,
           "POST /v1/bridges": 25, "PATCH /v1/bridges/{bridge_id}": 25,
           "GET /v1/bridges/{bridge_id}/speed-limits": 25}
 #: Cases each generation mode must reach (both together at least 2000).

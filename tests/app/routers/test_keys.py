@@ -1,4 +1,4 @@
-"""/v1/admin/keys: create (shown once, stored hashed), list, revoke; scopes on real requests."""
+"""/admin/keys: create (shown once, stored hashed), list, revoke; scopes on real requests."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from app.main import create_app
 from app.settings import Settings
 from tests.app.conftest import ADMIN
 
-KEYS = "/v1/admin/keys"
+KEYS = "/admin/keys"
 PASSAGE = {"bridge_id": "paper-23m", "speed_kmh": 300}
 
 
