@@ -13,7 +13,7 @@ from pathlib import Path
 
 import httpx
 
-from tests.app.test_e2e_uvicorn import REPO, free_port
+from tests.app.test_e2e_uvicorn import REPO, free_port, wait_ready
 
 HEADER_TIMEOUT_S = 5.0
 LIMIT = 150
@@ -53,15 +53,7 @@ def test_idle_connections_are_closed_and_capped(tmp_path: Path, models_dir: Path
     base = f"http://127.0.0.1:{port}"
     socks: list[socket.socket] = []
     try:
-        deadline = time.monotonic() + 90
-        while True:
-            assert proc.poll() is None, "server exited during start-up"
-            assert time.monotonic() < deadline, "server not ready within 90 s"
-            try:
-                if httpx.get(f"{base}/health/ready", timeout=2).status_code == 200:
-                    break
-            except httpx.TransportError:
-                time.sleep(0.2)
+        wait_ready(proc, port)
         time.sleep(HEADER_TIMEOUT_S + 0.5)  # the probe's keep-alive connection is gone
         fds_before = _open_fds(proc.pid)
 

@@ -35,17 +35,24 @@ def start_server(tmp_path: Path, models_dir: Path, port: int, database_url: str 
          "--workers", str(workers)],
         cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )
-    deadline = time.monotonic() + 180  # a busy 2-core machine: spawned workers import slowly
+    wait_ready(proc, port)
+    return proc
+
+
+def wait_ready(proc: subprocess.Popen[bytes], port: int, timeout_s: float = 180) -> None:
+    """Wait until the server on ``port`` answers /health/ready 200 (a busy 2-core machine:
+    spawned workers import slowly); kill it and fail if it exits or times out first."""
+    deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         try:
             if httpx.get(f"http://127.0.0.1:{port}/health/ready", timeout=1).status_code == 200:
-                return proc
+                return
         except httpx.TransportError:
             pass
         assert proc.poll() is None, "server exited during start-up"
         time.sleep(0.1)
     proc.kill()
-    raise AssertionError("server not ready within 180 s")
+    raise AssertionError(f"server not ready within {timeout_s:.0f} s")
 
 
 def test_acknowledged_passages_survive_kill_9(tmp_path: Path, models_dir: Path,

@@ -6,7 +6,6 @@ import os
 import resource
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +16,7 @@ from sqlalchemy import event
 from app.main import create_app
 from app.settings import Settings
 from tests.app.conftest import ADMIN_KEY
-from tests.app.test_e2e_uvicorn import REPO, free_port
+from tests.app.test_e2e_uvicorn import REPO, free_port, wait_ready
 
 BODY = {"bridge_id": "paper-23m", "speed_kmh": 300.0}
 
@@ -73,15 +72,7 @@ def test_ready_follows_a_real_file_size_limit_in_uvicorn(tmp_path: Path, models_
     )
     unlimited = resource.prlimit(proc.pid, resource.RLIMIT_FSIZE)
     try:
-        deadline = time.monotonic() + 90
-        while True:
-            assert proc.poll() is None, "server exited during start-up"
-            assert time.monotonic() < deadline, "server not ready within 90 s"
-            try:
-                if httpx.get(f"{base}/health/ready", timeout=2).status_code == 200:
-                    break
-            except httpx.TransportError:
-                time.sleep(0.2)
+        wait_ready(proc, port)
         with httpx.Client(base_url=base, timeout=30) as http:
             assert http.post("/v1/passages", json=BODY).status_code == 201
             biggest = max(f.stat().st_size for f in tmp_path.glob("fsize.db*"))

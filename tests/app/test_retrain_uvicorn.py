@@ -16,7 +16,7 @@ import httpx
 
 from tests.app.conftest import ADMIN, ADMIN_KEY
 from tests.app.proctree import alive, descendants, job_tree, wait_gone, worker_of
-from tests.app.test_e2e_uvicorn import REPO, free_port
+from tests.app.test_e2e_uvicorn import REPO, free_port, wait_ready
 
 #: Pool processes of the campaign (``retrainfactory.retrain_long``).
 POOL = 2
@@ -32,17 +32,8 @@ def serve(tmp_path: Path, models_dir: Path, port: int) -> subprocess.Popen[bytes
         [sys.executable, "-m", "app.cli", "serve", "--host", "127.0.0.1", "--port", str(port)],
         cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(f"http://127.0.0.1:{port}/health/ready", timeout=1).status_code == 200:
-                return proc
-        except httpx.TransportError:
-            pass
-        assert proc.poll() is None, "server exited during start-up"
-        time.sleep(0.1)
-    proc.kill()
-    raise AssertionError("server not ready within 60 s")
+    wait_ready(proc, port)
+    return proc
 
 
 def start_campaign(base: str, server: subprocess.Popen[bytes]) -> tuple[str, set[int]]:
