@@ -112,7 +112,9 @@ def test_serve_refuses_a_worker_count_out_of_range(capsys: pytest.CaptureFixture
 @pytest.mark.skipif(shutil.which("make") is None, reason="no make")
 def test_make_serve_passes_host_port_and_workers() -> None:
     repo = Path(__file__).resolve().parents[2]
-    env = {k: v for k, v in os.environ.items() if k not in ("PORT", "WORKERS")}
+    # Not the variables of an enclosing `make test` (they add "Entering directory" lines).
+    outer = ("PORT", "WORKERS", "MAKEFLAGS", "MAKELEVEL", "MFLAGS")
+    env = {k: v for k, v in os.environ.items() if k not in outer}
     env["HOST"] = "from-the-shell"
     dry = subprocess.run(["make", "-n", "serve", "PORT=8123", "HOST=0.0.0.0", "WORKERS=2"],
                          cwd=repo, capture_output=True, text=True, check=True, env=env)
