@@ -130,8 +130,8 @@ def main() -> None:
 `python -m app.cli serve --workers n` on one PostgreSQL 16 database (pgserver, local socket);
 model: {model_label}; {os.cpu_count()} cores ({platform.processor() or platform.machine()}),
 the load generator and PostgreSQL on the same cores; 1-minute load average at the start
-{load:.1f} (other processes share the cores: with 2 cores and the generator beside them, a
-second worker has no idle core to use, so the two rows measure the sharing, not scaling).
+{load:.1f} (the load generator, PostgreSQL and the
+workers share the cores, so the ratio of the rows understates what a core per worker gives).
 
 | workers | requests | passages/s | errors | acknowledged ids stored |
 |---|---|---|---|---|
