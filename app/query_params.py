@@ -57,6 +57,8 @@ def refuse_unknown_query_parameters(request: Request) -> None:
     InvalidInput
         With ``fields`` naming each unknown parameter and listing the accepted ones.
     """
+    if not request.query_params:
+        return  # most requests: nothing to walk the dependency tree for
     dependant = _route_dependant(request)
     if dependant is None:
         return

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -109,7 +108,6 @@ def test_serve_refuses_a_worker_count_out_of_range(capsys: pytest.CaptureFixture
     assert "--workers must lie in 1..64, got 0" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(shutil.which("make") is None, reason="no make")
 def test_make_serve_passes_host_port_and_workers() -> None:
     repo = Path(__file__).resolve().parents[2]
     # Not the variables of an enclosing `make test` (they add "Entering directory" lines).
