@@ -4,22 +4,34 @@ by Alembic."""
 
 from __future__ import annotations
 
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 from sqlalchemy import (
     JSON,
+    BigInteger,
+    Boolean,
+    Column,
     DateTime,
+    Dialect,
     Float,
     ForeignKey,
     Index,
     Integer,
     LargeBinary,
     String,
+    Table,
     Text,
+    TypeDecorator,
     text,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+from sqlalchemy.types import TypeEngine
+
+from app.vocab import FEATURE_NAMES, OUTPUT_NAMES
+
+#: Passage input columns, one per surrogate feature the service fills (SI units).
+KNOWN_FEATURE_COLUMNS = FEATURE_NAMES
 
 #: Job states; ``queued`` and ``running`` are "active" (one per bridge at a time); ``succeeded``,
 #: ``rejected``, ``failed`` and ``cancelled`` are terminal (``app.vocab.JobStatus``).
@@ -85,25 +97,95 @@ class ModelRow(Base):
     registered_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
 
-class PassageRow(Base):
-    """One evaluated train passage; ``answer`` is the exact JSON acknowledged to the client."""
+class UtcTimestamp(TypeDecorator[datetime]):
+    """A timezone-aware UTC datetime: ``timestamptz`` on PostgreSQL; on SQLite an integer of
+    microseconds since 1970-01-01T00:00:00Z (8 bytes instead of a 26-character text, exact,
+    ordered like the times)."""
 
-    __tablename__ = "passages"
+    impl = DateTime(timezone=True)
+    cache_ok = True
 
-    seq: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
-    id: Mapped[str] = mapped_column(String(32), unique=True)
-    bridge_id: Mapped[str] = mapped_column(String(64))
-    passed_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
-    verdict: Mapped[str] = mapped_column(String(16))
-    client_passage_id: Mapped[str | None] = mapped_column(String(128), nullable=True)
-    request_sha256: Mapped[str] = mapped_column(String(64))
-    answer: Mapped[dict[str, Any]] = mapped_column(JSON)
-    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    def load_dialect_impl(self, dialect: Dialect) -> TypeEngine[Any]:
+        if dialect.name == "sqlite":
+            return dialect.type_descriptor(BigInteger())
+        return dialect.type_descriptor(DateTime(timezone=True))
 
-    __table_args__ = (
-        Index("ix_passages_bridge_passed", "bridge_id", "passed_at"),
-        Index("ux_passages_client_id", "bridge_id", "client_passage_id", unique=True),
-    )
+    def process_bind_param(self, value: datetime | None, dialect: Dialect) -> Any:
+        if value is None or dialect.name != "sqlite":
+            return value
+        return (value - EPOCH) // MICROSECOND
+
+    def process_result_value(self, value: Any, dialect: Dialect) -> datetime | None:
+        if value is None:
+            return None
+        if dialect.name == "sqlite":
+            return EPOCH + value * MICROSECOND
+        return value.astimezone(UTC)
+
+
+#: Origin and unit of :class:`UtcTimestamp` on SQLite.
+EPOCH = datetime(1970, 1, 1, tzinfo=UTC)
+MICROSECOND = timedelta(microseconds=1)
+
+#: Per output, the typed columns of a stored passage (``<output>_<kind>``): expected and
+#: characteristic value (output unit), utilisation (1) and the measured value (output unit).
+RESPONSE_COLUMN_KINDS = ("value", "characteristic", "utilisation", "measured")
+
+
+def response_column(output: str, kind: str) -> str:
+    """Name of the passage column holding ``kind`` of ``output``."""
+    return f"{output}_{kind}"
+
+
+passages_table = Table(
+    "passages",
+    Base.metadata,
+    Column("seq", BigInteger().with_variant(Integer(), "sqlite"), primary_key=True,
+           autoincrement=True),
+    Column("id", String(32), nullable=False),
+    Column("bridge_id", String(64), nullable=False),
+    Column("passed_at", UtcTimestamp(), nullable=False),
+    Column("created_at", UtcTimestamp(), nullable=False),
+    Column("verdict", String(16), nullable=False),
+    Column("governing_criterion", String(64), nullable=True),
+    Column("max_utilisation", Float(), nullable=True),
+    Column("in_domain", Boolean(), nullable=False),
+    Column("monitored", Boolean(), nullable=False),
+    Column("model_version", String(64), nullable=False),
+    Column("client_passage_id", String(128), nullable=True),
+    #: sha256 of the canonical request (only with a client_passage_id), to recognise a retry.
+    Column("request_sha256", LargeBinary(32), nullable=True),
+    #: The answer's parts shared by many passages (app.passage_codec): model, units, limits.
+    Column("context_id", BigInteger(), ForeignKey("passage_contexts.id"), nullable=False),
+    *[Column(name, Float(), nullable=True) for name in KNOWN_FEATURE_COLUMNS],
+    *[Column(response_column(o, k), Float(), nullable=True)
+      for o in OUTPUT_NAMES for k in RESPONSE_COLUMN_KINDS],
+    #: The rest of the answer, packed (app.passage_codec): spreads, intervals, residuals,
+    #: the verdict's reason, warnings and anomalies.
+    Column("detail", LargeBinary(), nullable=False),
+    Index("ux_passages_id", "id", unique=True),
+    Index("ux_passages_client_id", "bridge_id", "client_passage_id", unique=True),
+    Index("ix_passages_bridge_seq", "bridge_id", "seq"),
+    Index("ix_passages_bridge_passed", "bridge_id", "passed_at"),
+    Index("ix_passages_passed", "passed_at"),
+    Index("ix_passages_verdict_seq", "verdict", "seq"),
+    Index("ix_passages_bridge_verdict_seq", "bridge_id", "verdict", "seq"),
+    Index("ix_passages_governing_seq", "governing_criterion", "seq"),
+    Index("ix_passages_bridge_governing_seq", "bridge_id", "governing_criterion", "seq"),
+)
+
+
+class PassageContextRow(Base):
+    """The parts of passage answers shared by many passages (model id, input names, each
+    response's name, unit, skill, limit and basis), addressed by the hash of their content."""
+
+    __tablename__ = "passage_contexts"
+
+    id: Mapped[int] = mapped_column(BigInteger, primary_key=True, autoincrement=False)
+    body: Mapped[dict[str, Any]] = mapped_column(JSON)
+
+
+passage_contexts_table: Table = PassageContextRow.__table__  # type: ignore[assignment]
 
 
 class JobRow(Base):
@@ -191,7 +273,7 @@ class StatePosteriorRow(Base):
     bridge_id: Mapped[str] = mapped_column(ForeignKey("bridges.id"), primary_key=True)
     model_version: Mapped[str] = mapped_column(String(64))
     started_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
-    last_seq: Mapped[int] = mapped_column(Integer)
+    last_seq: Mapped[int] = mapped_column(BigInteger().with_variant(Integer(), "sqlite"))
     n_passages: Mapped[int] = mapped_column(Integer)
     updated_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
     outputs: Mapped[list[str]] = mapped_column(JSON)

@@ -10,7 +10,8 @@ from typing import Literal, get_args
 
 #: Surrogate feature names the service can fill from a passage request.
 FeatureName = Literal["elastic_modulus_pa", "damping_ratio", "carbody_mass_kg", "speed_kmh"]
-KNOWN_FEATURES: frozenset[str] = frozenset(get_args(FeatureName))
+FEATURE_NAMES: tuple[str, ...] = get_args(FeatureName)
+KNOWN_FEATURES: frozenset[str] = frozenset(FEATURE_NAMES)
 
 #: Surrogate outputs with a code limit attached (docs/model_artifact.md).
 OutputName = Literal[
@@ -21,7 +22,9 @@ OutputName = Literal[
     "max_carbody_vertical_acceleration_m_s2",
     "max_carbody_lateral_acceleration_m_s2",
 ]
-KNOWN_OUTPUTS: frozenset[str] = frozenset(get_args(OutputName))
+#: The outputs in their fixed order (stored passage columns, CSV columns).
+OUTPUT_NAMES: tuple[str, ...] = get_args(OutputName)
+KNOWN_OUTPUTS: frozenset[str] = frozenset(OUTPUT_NAMES)
 
 #: How the surrogate normalises an output (card ``outputs[*].reference``).
 ReferenceName = Literal["static_deflection", "static_acceleration", "none"]

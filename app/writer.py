@@ -28,7 +28,8 @@ from sqlalchemy.exc import DBAPIError, IntegrityError
 from app.errors import Conflict, ServiceUnavailable
 from app.metrics import WriterMetrics
 from app.monitoring.monitor import Batch, Monitor
-from app.orm import PassageRow
+from app.orm import passages_table
+from app.passage_store import insert_contexts
 
 log = logging.getLogger(__name__)
 
@@ -40,6 +41,7 @@ class DuplicatePassage(Conflict):
 @dataclass
 class _Item:
     rows: list[dict[str, Any]]
+    contexts: dict[int, dict[str, Any]]
     monitoring: Batch | None
     loop: asyncio.AbstractEventLoop
     future: asyncio.Future[None]
@@ -108,9 +110,10 @@ class PassageWriter:
             self._queue.put(None)
             self._thread.join()
 
-    async def write(self, rows: list[dict[str, Any]], monitoring: Batch | None = None) -> None:
-        """Store ``rows`` atomically, with what they bring to the monitor; returns once they
-        are committed.
+    async def write(self, rows: list[dict[str, Any]], monitoring: Batch | None = None,
+                    contexts: dict[int, dict[str, Any]] | None = None) -> None:
+        """Store ``rows`` (app.passage_codec) atomically, with the contexts ``{id: body}``
+        they refer to and what they bring to the monitor; returns once they are committed.
 
         Raises
         ------
@@ -121,7 +124,7 @@ class PassageWriter:
         future: asyncio.Future[None] = loop.create_future()
         if self.metrics is not None:
             self.metrics.queued()
-        self._queue.put(_Item(rows, monitoring, loop, future))
+        self._queue.put(_Item(rows, contexts or {}, monitoring, loop, future))
         await future
 
     def _run(self) -> None:
@@ -152,7 +155,10 @@ class PassageWriter:
         try:
             with self._monitor.lock if monitoring else nullcontext():
                 with self._engine.begin() as conn:
-                    conn.execute(insert(PassageRow), [row for item in batch for row in item.rows])
+                    insert_contexts(conn, {cid: body for item in batch
+                                           for cid, body in item.contexts.items()})
+                    conn.execute(insert(passages_table),
+                                 [row for item in batch for row in item.rows])
                     staged = self._monitor.stage(conn, monitoring) if monitoring else None
                 if staged is not None:
                     self._monitor.apply(staged)

@@ -35,7 +35,8 @@ from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from app.monitoring import posterior
 from app.monitoring.cusum import CusumParams, CusumState, step
 from app.monitoring.posterior import STATE_FEATURES, StateGrid
-from app.orm import AlertRow, DriftTestRow, PassageRow, StatePosteriorRow, utcnow
+from app.orm import AlertRow, DriftTestRow, StatePosteriorRow, passages_table, utcnow
+from app.passage_store import answers
 from app.schemas.bridges import SensorNoise
 from app.surrogate import Surrogate
 
@@ -272,8 +273,8 @@ class Monitor:
         """Store a bridge's epoch and the last passage ``seq`` it holds."""
         with self.lock, self.engine.begin() as conn:
             epoch = self._epochs[bridge_id]
-            last_seq = conn.execute(select(func.coalesce(func.max(PassageRow.seq), 0)).where(
-                PassageRow.bridge_id == bridge_id)).scalar_one()
+            last_seq = conn.execute(select(func.coalesce(func.max(passages_table.c.seq), 0)).where(
+                passages_table.c.bridge_id == bridge_id)).scalar_one()
             _write_epoch(conn, epoch, last_seq)
             epoch.since_checkpoint = 0
 
@@ -287,8 +288,8 @@ class Monitor:
     def restart_epoch(self, conn: Connection, bridge_id: str, model_version: str) -> None:
         """Start a new, empty epoch of ``bridge_id`` inside ``conn``'s transaction (the caller
         holds :attr:`lock`); memory follows at once, so commit right after."""
-        last_seq = conn.execute(select(func.coalesce(func.max(PassageRow.seq), 0)).where(
-            PassageRow.bridge_id == bridge_id)).scalar_one()
+        last_seq = conn.execute(select(func.coalesce(func.max(passages_table.c.seq), 0)).where(
+            passages_table.c.bridge_id == bridge_id)).scalar_one()
         epoch = Epoch(Likelihood(bridge_id, model_version), started_at=utcnow())
         _write_epoch(conn, epoch, last_seq)
         self._epochs[bridge_id] = epoch
@@ -344,17 +345,18 @@ class Monitor:
     def _stored_after(self, bridge_id: str, seq: int, model: Surrogate,
                       noise: Mapping[str, SensorNoise]
                       ) -> list[tuple[MonitoredPassage, datetime]]:
-        stmt = (select(PassageRow.answer, PassageRow.created_at)
-                .where(PassageRow.bridge_id == bridge_id, PassageRow.seq > seq)
-                .order_by(PassageRow.seq))
+        p = passages_table.c
+        stmt = (select(passages_table)
+                .where(p.bridge_id == bridge_id, p.seq > seq, p.monitored,
+                       p.model_version == model.version)
+                .order_by(p.seq))
         out = []
         with self.engine.connect() as conn:
-            for answer, created_at in conn.execute(stmt):
-                if not answer.get("monitored") or answer.get("model_version") != model.version:
-                    continue
+            rows = list(conn.execute(stmt))
+            for row, answer in zip(rows, answers(conn, rows), strict=True):
                 measured = {r["name"]: r["measured"] for r in answer["responses"]
                             if r.get("measured") is not None}
-                out.append((MonitoredPassage(answer["inputs"], measured, noise), created_at))
+                out.append((MonitoredPassage(answer["inputs"], measured, noise), row.created_at))
         return out
 
     # --- reads -------------------------------------------------------------------------

@@ -10,13 +10,15 @@ from datetime import UTC, datetime
 from typing import Any
 
 from fastapi.concurrency import run_in_threadpool
-from sqlalchemy import BigInteger, ColumnElement, Select, literal, select, true
+from sqlalchemy import Select
 from sqlalchemy.orm import Session
 
+from app import passage_store as store
 from app.errors import Conflict, InvalidInput, NotFound
 from app.evaluation import Evaluation, evaluate
 from app.monitoring.monitor import Batch, MonitoredPassage, Residuals
-from app.orm import PassageRow, utcnow
+from app.orm import utcnow
+from app.passage_codec import encode
 from app.runtime import Runtime
 from app.schemas.bridges import BridgeOut
 from app.schemas.passages import (
@@ -27,7 +29,7 @@ from app.schemas.passages import (
     encode_cursor,
 )
 from app.surrogate import Surrogate
-from app.vocab import KNOWN_OUTPUTS, Verdict
+from app.vocab import KNOWN_OUTPUTS, OutputName, Verdict
 from app.writer import DuplicatePassage
 
 #: Attempts when a concurrent request stores the same idempotency key first.
@@ -40,19 +42,11 @@ def request_hash(req: PassageIn) -> str:
     return hashlib.sha256(body.encode()).hexdigest()
 
 
-def _stored(rt: Runtime, keys: list[tuple[str, str]]) -> dict[tuple[str, str], PassageRow]:
+def _stored(rt: Runtime, keys: list[tuple[str, str]]) -> dict[tuple[str, str], Any]:
     if not keys:
         return {}
     with rt.sessions() as session:
-        found: dict[tuple[str, str], PassageRow] = {}
-        for bridge_id in {b for b, _ in keys}:
-            ids = [c for b, c in keys if b == bridge_id]
-            stmt = select(PassageRow).where(
-                PassageRow.bridge_id == bridge_id, PassageRow.client_passage_id.in_(ids)
-            )
-            for row in session.scalars(stmt):
-                found[(row.bridge_id, row.client_passage_id or "")] = row
-        return found
+        return store.by_client_ids(session, keys)
 
 
 async def record(rt: Runtime, reqs: Sequence[PassageIn]) -> tuple[list[dict[str, Any]], int]:
@@ -80,13 +74,13 @@ async def record(rt: Runtime, reqs: Sequence[PassageIn]) -> tuple[list[dict[str,
     models = [rt.models.get(r.bridge_id) for r in reqs]
     hashes: list[str] | None = None
     for _ in range(_MAX_ATTEMPTS):
-        hashes, answers, rows, batch = await run_in_threadpool(
+        hashes, answers, rows, contexts, batch = await run_in_threadpool(
             _prepare, rt, reqs, bridges, models, keys, hashes
         )
         if not rows:
             return answers, len(reqs)
         try:
-            await rt.writer.write(rows, batch)
+            await rt.writer.write(rows, batch, contexts)
         except DuplicatePassage:
             continue
         return answers, len(reqs) - len(rows)
@@ -100,25 +94,33 @@ def _prepare(
     models: list[Surrogate],
     keys: list[tuple[str, str]],
     hashes: list[str] | None,
-) -> tuple[list[str], list[dict[str, Any]], list[dict[str, Any]], Batch | None]:
+) -> tuple[list[str], list[dict[str, Any]], list[dict[str, Any]], dict[int, dict[str, Any]],
+           Batch | None]:
     """Blocking part of :func:`record`: request hashes (computed once), stored replays,
-    evaluation of the new passages, their rows and monitoring batch.
+    evaluation of the new passages, their rows, contexts and monitoring batch.
 
-    Returns (hashes, answers in request order, rows to write, monitoring batch or None).
+    Returns (hashes, answers in request order, rows to write, their contexts by id,
+    monitoring batch or None).
     """
     if hashes is None:
         hashes = [request_hash(r) if r.client_passage_id else "" for r in reqs]
     stored = _stored(rt, keys)
     answers: list[dict[str, Any] | None] = [None] * len(reqs)
+    replays: dict[int, Any] = {}
     for i, req in enumerate(reqs):
         row = stored.get((req.bridge_id, req.client_passage_id or ""))
         if row is None:
             continue
-        if row.request_sha256 != hashes[i]:
+        if row.request_sha256 != bytes.fromhex(hashes[i]):
             raise Conflict(
                 f"client_passage_id {req.client_passage_id!r} was stored with a different body"
             )
-        answers[i] = row.answer
+        replays[i] = row
+    if replays:
+        with rt.sessions() as session:
+            for i, answer in zip(replays, store.answers(session, list(replays.values())),
+                                 strict=True):
+                answers[i] = answer
     new = [i for i, a in enumerate(answers) if a is None]
     evals = evaluate(
         [reqs[i] for i in new],
@@ -130,6 +132,7 @@ def _prepare(
     )
     now = utcnow()
     rows = []
+    contexts: dict[int, dict[str, Any]] = {}
     monitored: list[tuple[PassageOut, Evaluation, Surrogate]] = []
     for i, ev in zip(new, evals, strict=True):
         req, model = reqs[i], models[i]
@@ -157,20 +160,11 @@ def _prepare(
         answers[i] = answer
         if ev.monitored:
             monitored.append((out, ev, model))
-        rows.append(
-            {
-                "id": out.id,
-                "bridge_id": out.bridge_id,
-                "passed_at": out.passed_at,
-                "verdict": out.verdict,
-                "client_passage_id": out.client_passage_id,
-                "request_sha256": hashes[i],
-                "answer": answer,
-                "created_at": now,
-            }
-        )
+        row, cid, body = encode(answer, out.passed_at, now, hashes[i] or None)
+        rows.append(row)
+        contexts[cid] = body
     batch = _monitoring(rt, monitored) if monitored else None
-    return hashes, [a for a in answers if a is not None], rows, batch
+    return hashes, [a for a in answers if a is not None], rows, contexts, batch
 
 
 def _monitoring(rt: Runtime, passages: list[tuple[PassageOut, Evaluation, Surrogate]]) -> Batch:
@@ -192,45 +186,6 @@ def _monitoring(rt: Runtime, passages: list[tuple[PassageOut, Evaluation, Surrog
     return batch
 
 
-def _after(order: ListOrder, seq: int | None) -> ColumnElement[bool]:
-    """Rows after ``seq`` in the listing order (all rows when ``seq`` is None).
-
-    ``seq`` is bound as a 64-bit integer: PostgreSQL's ``seq`` column is 32-bit and a larger
-    cursor cast to it overflowed (a 500); compared as BIGINT it just matches no row (asc) or
-    every row (desc).
-    """
-    if seq is None:
-        return true()
-    bound = literal(seq, BigInteger())
-    return PassageRow.seq > bound if order == "asc" else PassageRow.seq < bound
-
-
-def _query(
-    bridge_id: str | None,
-    since: datetime | None,
-    until: datetime | None,
-    verdict: Verdict | None,
-    order: ListOrder,
-) -> Select[PassageRow]:
-    if since is not None and until is not None and since > until:
-        raise InvalidInput("query.since: must not be later than until",
-                           {"query.since": "query.since: must not be later than until"})
-    since = since.astimezone(UTC) if since is not None else None
-    until = until.astimezone(UTC) if until is not None else None
-    stmt = select(PassageRow).order_by(
-        PassageRow.seq if order == "asc" else PassageRow.seq.desc()
-    )
-    if bridge_id is not None:
-        stmt = stmt.where(PassageRow.bridge_id == bridge_id)
-    if since is not None:
-        stmt = stmt.where(PassageRow.passed_at >= since)
-    if until is not None:
-        stmt = stmt.where(PassageRow.passed_at < until)
-    if verdict is not None:
-        stmt = stmt.where(PassageRow.verdict == verdict)
-    return stmt
-
-
 def page(
     session: Session,
     bridge_id: str | None,
@@ -240,17 +195,18 @@ def page(
     cursor: str | None,
     limit: int,
     order: ListOrder = "asc",
+    governing_criterion: OutputName | None = None,
 ) -> tuple[list[dict[str, Any]], str | None]:
     """One page of stored answers in ``order`` (of storage), and the cursor of the next page.
 
     ``cursor`` must have passed :data:`app.schemas.passages.Cursor`.
     """
-    after = _after(order, decode_cursor(cursor) if cursor else None)
-    stmt = _query(bridge_id, since, until, verdict, order).where(after)
-    rows = list(session.scalars(stmt.limit(limit + 1)))
+    after = store.after(order, decode_cursor(cursor) if cursor else None)
+    stmt = store.listing(bridge_id, since, until, verdict, governing_criterion, order)
+    rows = list(session.execute(stmt.where(after).limit(limit + 1)))
     more = len(rows) > limit
     rows = rows[:limit]
-    return [r.answer for r in rows], (encode_cursor(rows[-1].seq) if more and rows else None)
+    return store.answers(session, rows), (encode_cursor(rows[-1].seq) if more and rows else None)
 
 
 def get(session: Session, passage_id: str) -> dict[str, Any]:
@@ -261,10 +217,10 @@ def get(session: Session, passage_id: str) -> dict[str, Any]:
     NotFound
         No passage has this id.
     """
-    answer = session.scalar(select(PassageRow.answer).where(PassageRow.id == passage_id))
-    if answer is None:
+    row = store.by_id(session, passage_id)
+    if row is None:
         raise NotFound(f"passage {passage_id!r} not found")
-    return answer
+    return store.answers(session, [row])[0]
 
 
 CSV_COLUMNS = (
@@ -308,6 +264,7 @@ def _is_number(text: str) -> bool:
 def csv_lines(
     rt: Runtime, bridge_id: str | None, since: datetime | None, until: datetime | None,
     verdict: Verdict | None, cursor: str | None, order: ListOrder = "asc",
+    governing_criterion: OutputName | None = None,
 ) -> Iterator[str]:
     """Every matching passage as CSV lines (header first) in ``order``, read in pages of 1000.
 
@@ -315,20 +272,20 @@ def csv_lines(
     broken stream); ``cursor`` must have passed :data:`app.schemas.passages.Cursor`.
     """
     after = decode_cursor(cursor) if cursor else None
-    return _csv_rows(rt, _query(bridge_id, since, until, verdict, order), order, after)
+    stmt = store.listing(bridge_id, since, until, verdict, governing_criterion, order)
+    return _csv_rows(rt, stmt, order, after)
 
 
-def _csv_rows(
-    rt: Runtime, stmt: Select[PassageRow], order: ListOrder, after: int | None
-) -> Iterator[str]:
+def _csv_rows(rt: Runtime, stmt: Select[Any], order: ListOrder, after: int | None
+              ) -> Iterator[str]:
     yield ",".join(CSV_COLUMNS) + "\r\n"
     while True:
         with rt.sessions() as session:
-            rows = list(session.scalars(stmt.where(_after(order, after)).limit(1000)))
+            rows = list(session.execute(stmt.where(store.after(order, after)).limit(1000)))
+            page_answers = store.answers(session, rows)
         if not rows:
             return
-        for row in rows:
-            a = row.answer
+        for a in page_answers:
             values = {**a, **a["inputs"], **{r["name"]: r["value"] for r in a["responses"]},
                       **{f"{r['name']}_{suffix}": r.get(key) for r in a["responses"]
                          for suffix, key in (("characteristic", "characteristic_value"),

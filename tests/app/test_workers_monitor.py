@@ -5,27 +5,27 @@ alert per output and direction."""
 from __future__ import annotations
 
 import asyncio
-import uuid
+from typing import Any
 
 from sqlalchemy import select
 
 from app.db import make_engine, make_sessionmaker, migrate
 from app.monitoring.cusum import CusumParams, CusumState, step
 from app.monitoring.monitor import Batch, Monitor, Residuals
-from app.orm import AlertRow, PassageRow, utcnow
+from app.orm import AlertRow, passages_table
 from app.services.bridges import ensure_default
 from app.writer import PassageWriter
+from tests.app.passagefactory import stored
 
 PARAMS = CusumParams(reference=0.5, threshold=4.0, clip=4.0)
 OUTPUT = "max_deck_acceleration_m_s2"
 
 
-def _passage(z: float) -> tuple[list[dict[str, object]], Batch]:
-    now = utcnow()
-    passage_id = uuid.uuid4().hex
-    row = {"id": passage_id, "bridge_id": "paper-23m", "passed_at": now, "verdict": "pass",
-           "client_passage_id": None, "request_sha256": "0" * 64, "answer": {}, "created_at": now}
-    return [row], Batch(residuals=[Residuals("paper-23m", passage_id, now, {OUTPUT: z})])
+def _passage(z: float, i: int) -> tuple[list[dict[str, Any]], Batch, dict[int, Any]]:
+    row, contexts = stored(i)
+    row["bridge_id"] = "paper-23m"
+    residuals = Residuals("paper-23m", row["id"], row["passed_at"], {OUTPUT: z})
+    return [row], Batch(residuals=[residuals]), contexts
 
 
 def test_two_writers_step_one_drift_test(database_url: str) -> None:
@@ -41,7 +41,7 @@ def test_two_writers_step_one_drift_test(database_url: str) -> None:
 
     async def feed() -> None:  # alternately through the two "processes", each awaited
         for i, z in enumerate(zs):
-            await writers[i % 2].write(*_passage(z))
+            await writers[i % 2].write(*_passage(z, i))
 
     asyncio.run(feed())
     for writer in writers:
@@ -56,7 +56,7 @@ def test_two_writers_step_one_drift_test(database_url: str) -> None:
         assert (output, state, last_z) == (OUTPUT, expected, zs[-1])
     with engines[0].connect() as conn:
         alerts = list(conn.execute(select(AlertRow)))
-        assert len(conn.execute(select(PassageRow.id)).all()) == len(zs)
+        assert len(conn.execute(select(passages_table.c.id)).all()) == len(zs)
     assert len(alerts) == 1, "one open alert per output and direction"
     assert alerts[0].n_crossings == crossings
     for engine in engines:

@@ -11,15 +11,14 @@ from sqlalchemy import func, select
 from app.db import make_engine, migrate
 from app.monitoring.cusum import CusumParams
 from app.monitoring.monitor import Monitor
-from app.orm import PassageRow, utcnow
+from app.orm import passages_table
 from app.writer import DuplicatePassage, PassageWriter
+from tests.app.passagefactory import stored
 
 
-def row(i: int, key: str | None = None) -> dict[str, object]:
-    now = utcnow()
-    return {"id": f"{i:032x}", "bridge_id": "b", "passed_at": now, "verdict": "pass",
-            "client_passage_id": key, "request_sha256": "0" * 64, "answer": {"i": i},
-            "created_at": now}
+async def write(writer: PassageWriter, i: int, key: str | None = None) -> None:
+    row, contexts = stored(i, key)
+    await writer.write([row], None, contexts)
 
 
 def test_concurrent_writes_share_commits_and_conflicts_stay_local(database_url: str) -> None:
@@ -30,14 +29,14 @@ def test_concurrent_writes_share_commits_and_conflicts_stay_local(database_url: 
     writer.start()
 
     async def grouped() -> None:
-        await asyncio.gather(*(writer.write([row(i)]) for i in range(200)))
+        await asyncio.gather(*(write(writer, i) for i in range(200)))
 
     asyncio.run(grouped())
     assert writer.commits < 50, f"{writer.commits} commits for 200 rows: no grouping"
 
     async def conflicting() -> list[object]:
-        jobs = [writer.write([row(i)]) for i in range(200, 300)]
-        jobs += [writer.write([row(1000, "k")]), writer.write([row(1001, "k")])]
+        jobs = [write(writer, i) for i in range(200, 300)]
+        jobs += [write(writer, 1000, "k"), write(writer, 1001, "k")]
         return await asyncio.gather(*jobs, return_exceptions=True)
 
     results = asyncio.run(conflicting())
@@ -45,7 +44,7 @@ def test_concurrent_writes_share_commits_and_conflicts_stay_local(database_url: 
     errors = [r for r in results if isinstance(r, BaseException)]
     assert len(errors) == 1 and isinstance(errors[0], DuplicatePassage), errors
     with engine.connect() as conn:
-        assert conn.scalar(select(func.count()).select_from(PassageRow)) == 301
+        assert conn.scalar(select(func.count()).select_from(passages_table)) == 301
 
 
 def test_sqlite_is_wal_and_synchronous_full(tmp_path: Path) -> None:
@@ -64,7 +63,7 @@ def test_stop_drains_the_queue(database_url: str, n: int) -> None:
     writer.start()
 
     async def scenario() -> None:
-        await asyncio.gather(*(writer.write([row(i)]) for i in range(n)))
+        await asyncio.gather(*(write(writer, i) for i in range(n)))
 
     asyncio.run(scenario())
     writer.stop()

@@ -1,0 +1,248 @@
+"""Stored form of an acknowledged passage answer, and its exact inverse.
+
+A passage answer (``PassageOut`` as JSON, about 3.6 KB) is stored as
+
+- **typed columns** (``app.orm.passages_table``): ids, times, verdict, governing criterion,
+  inputs, and per output the expected and characteristic value, utilisation and measured
+  value - what listings, summaries and archives query;
+- a **context** (``passage_contexts``) shared by the passages of one model and limit set:
+  model id, input names, and per response its name, unit, skill, surrogate error, limit and
+  the limit's basis; addressed by the hash of its content, so equal contexts are one row;
+- a packed **detail**: the remaining numbers as float64 (spreads, intervals, expected
+  utilisations, residuals, z) and the verdict's reason, warnings and anomalies as
+  zlib-compressed JSON.
+
+:func:`decode` rebuilds the answer with the same keys, in the same order, with the same
+floats, so its JSON is byte-identical to what was acknowledged; :func:`encode` checks that
+before anything is stored.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import struct
+import zlib
+from collections.abc import Mapping
+from datetime import datetime
+from typing import Any
+
+from pydantic import TypeAdapter
+
+from app.orm import KNOWN_FEATURE_COLUMNS, response_column
+from app.schemas.common import StoredDatetime
+from app.vocab import OUTPUT_NAMES
+
+#: First byte of a ``detail``; a new layout gets a new number and this module keeps reading
+#: the old ones. Version 0 holds the whole answer verbatim (zlib-compressed JSON): answers
+#: stored before this layout that it cannot represent exactly (migration 0007).
+DETAIL_VERSION = 1
+VERBATIM_VERSION = 0
+#: Per response, the float64 numbers of a ``detail`` (version 1); NaN stands for null.
+DETAIL_FLOATS = ("std", "interval_low", "interval_high", "scatter_cov", "expected_utilisation",
+                 "residual", "z")
+#: Preset zlib dictionary of the text part (version 1): phrases of verdict reasons and
+#: warnings. Never edit it; a new dictionary needs a new DETAIL_VERSION.
+_ZDICT_V1 = (
+    b'["max_midspan_displacement_m: max_deck_acceleration_m_s2: max_wheel_unloading_rate: '
+    b"max_derailment_coefficient: max_carbody_vertical_acceleration_m_s2: "
+    b"max_carbody_lateral_acceleration_m_s2: characteristic value  m/s^2 is  of the limit  "
+    b"(< 0.8) (>= 0.8) (>= 1) outside the model's validated domain speed_kmh "
+    b'carbody_mass_kg elastic_modulus_pa damping_ratio",[],[]]'
+)
+_TIME = TypeAdapter(StoredDatetime)
+
+
+class CodecError(RuntimeError):
+    """An answer this layout cannot store exactly (a programming error, never user input)."""
+
+
+def _canonical(value: Any) -> bytes:
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), ensure_ascii=False,
+                      allow_nan=False).encode()
+
+
+def _exact(value: Any) -> bytes:
+    """The JSON the service answers with (starlette's JSONResponse encoding)."""
+    return json.dumps(value, ensure_ascii=False, allow_nan=False, indent=None,
+                      separators=(",", ":")).encode()
+
+
+def context_of(answer: Mapping[str, Any]) -> dict[str, Any]:
+    """The shared part of ``answer`` (see the module docstring)."""
+    return {
+        "characteristic_quantile": answer["characteristic_quantile"],
+        "model_id": answer["model_id"],
+        "inputs": list(answer["inputs"]),
+        "responses": [{k: r[k] for k in ("name", "unit", "skill", "surrogate_log_std", "limit",
+                                          "limit_basis")} for r in answer["responses"]],
+    }
+
+
+def context_id(body: Mapping[str, Any]) -> int:
+    """Content address of a context: the first 8 bytes of its canonical JSON's sha256, as a
+    signed 64-bit integer."""
+    return int.from_bytes(hashlib.sha256(_canonical(body)).digest()[:8], "big", signed=True)
+
+
+def _pack_floats(values: list[float | None]) -> bytes:
+    return struct.pack(f"<{len(values)}d", *(math.nan if v is None else v for v in values))
+
+
+def _unpack_floats(data: bytes, n: int) -> list[float | None]:
+    return [None if math.isnan(v) else v for v in struct.unpack_from(f"<{n}d", data, 1)]
+
+
+def _compress(text: bytes) -> bytes:
+    co = zlib.compressobj(9, zdict=_ZDICT_V1)
+    return co.compress(text) + co.flush()
+
+
+def _decompress(data: bytes) -> bytes:
+    do = zlib.decompressobj(zdict=_ZDICT_V1)
+    return do.decompress(data) + do.flush()
+
+
+def encode(answer: Mapping[str, Any], passed_at: datetime, created_at: datetime,
+           request_sha256: str | None) -> tuple[dict[str, Any], int, dict[str, Any]]:
+    """Split an answer into its passage row, context id and context body.
+
+    ``passed_at`` and ``created_at`` are the answer's times as datetimes; ``request_sha256``
+    the hex digest of the request (None without a ``client_passage_id``).
+
+    Raises
+    ------
+    CodecError
+        :func:`decode` would not give back ``answer`` byte for byte.
+    """
+    body = context_of(answer)
+    cid = context_id(body)
+    responses = answer["responses"]
+    row: dict[str, Any] = {
+        "id": answer["id"],
+        "bridge_id": answer["bridge_id"],
+        "passed_at": passed_at,
+        "created_at": created_at,
+        "verdict": answer["verdict"],
+        "governing_criterion": answer["governing_criterion"],
+        "max_utilisation": answer["max_utilisation"],
+        "in_domain": answer["in_domain"],
+        "monitored": answer["monitored"],
+        "model_version": answer["model_version"],
+        "client_passage_id": answer["client_passage_id"],
+        "request_sha256": bytes.fromhex(request_sha256) if request_sha256 else None,
+        "context_id": cid,
+        **{name: answer["inputs"].get(name) for name in KNOWN_FEATURE_COLUMNS},
+    }
+    for r in responses:
+        name = r["name"]
+        row[response_column(name, "value")] = r["value"]
+        row[response_column(name, "characteristic")] = r["characteristic_value"]
+        row[response_column(name, "utilisation")] = r["utilisation"]
+        row[response_column(name, "measured")] = r["measured"]
+    floats: list[float | None] = []
+    for r in responses:
+        low, high = r["interval_90"]
+        floats += [r["std"], low, high, r["scatter_cov"], r["expected_utilisation"],
+                   r["residual"], r["z"]]
+    text = _canonical([answer["verdict_reason"], answer["warnings"], answer["anomalies"]])
+    row["detail"] = bytes([DETAIL_VERSION]) + _pack_floats(floats) + _compress(text)
+    if _exact(decode(row, body)) != _exact(answer):
+        raise CodecError(f"passage {answer['id']}: the stored form would change the answer")
+    return row, cid, body
+
+
+def encode_verbatim(answer: Mapping[str, Any], passed_at: datetime, created_at: datetime,
+                    request_sha256: str | None) -> tuple[dict[str, Any], int, dict[str, Any]]:
+    """Like :func:`encode` for an answer of an older layout: the typed columns hold what the
+    answer has, the detail the whole answer verbatim."""
+    responses = {r.get("name"): r for r in answer.get("responses", [])}
+    body: dict[str, Any] = {"verbatim": True}
+    cid = context_id(body)
+    row: dict[str, Any] = {
+        "id": answer["id"],
+        "bridge_id": answer["bridge_id"],
+        "passed_at": passed_at,
+        "created_at": created_at,
+        "verdict": answer["verdict"],
+        "governing_criterion": answer.get("governing_criterion"),
+        "max_utilisation": answer.get("max_utilisation"),
+        "in_domain": bool(answer.get("in_domain", True)),
+        "monitored": bool(answer.get("monitored", False)),
+        "model_version": str(answer.get("model_version", "")),
+        "client_passage_id": answer.get("client_passage_id"),
+        "request_sha256": bytes.fromhex(request_sha256) if request_sha256 else None,
+        "context_id": cid,
+        **{name: answer.get("inputs", {}).get(name) for name in KNOWN_FEATURE_COLUMNS},
+    }
+    for output in OUTPUT_NAMES:
+        r = responses.get(output, {})
+        for kind, key in (("value", "value"), ("characteristic", "characteristic_value"),
+                          ("utilisation", "utilisation"), ("measured", "measured")):
+            row[response_column(output, kind)] = r.get(key)
+    row["detail"] = bytes([VERBATIM_VERSION]) + zlib.compress(_exact(answer), 9)
+    return row, cid, body
+
+
+def decode(row: Mapping[str, Any], body: Mapping[str, Any]) -> dict[str, Any]:
+    """The answer of a stored passage ``row`` (a mapping of its columns) with its context
+    ``body``, key for key and float for float as acknowledged.
+
+    Raises
+    ------
+    CodecError
+        The detail has a layout version this code does not know.
+    """
+    detail: bytes = row["detail"]
+    if detail[0] == VERBATIM_VERSION:
+        answer: dict[str, Any] = json.loads(zlib.decompress(detail[1:]))
+        return answer
+    if detail[0] != DETAIL_VERSION:
+        raise CodecError(f"passage {row['id']}: unknown detail layout {detail[0]}")
+    shapes = body["responses"]
+    n = len(shapes) * len(DETAIL_FLOATS)
+    floats = _unpack_floats(detail, n)
+    reason, warnings, anomalies = json.loads(_decompress(detail[1 + 8 * n:]))
+    responses = []
+    for i, shape in enumerate(shapes):
+        name = shape["name"]
+        std, low, high, scatter, expected_u, residual, z = floats[7 * i:7 * i + 7]
+        responses.append({
+            "name": name,
+            "unit": shape["unit"],
+            "value": row[response_column(name, "value")],
+            "std": std,
+            "interval_90": [low, high],
+            "characteristic_value": row[response_column(name, "characteristic")],
+            "skill": shape["skill"],
+            "scatter_cov": scatter,
+            "surrogate_log_std": shape["surrogate_log_std"],
+            "limit": shape["limit"],
+            "limit_basis": shape["limit_basis"],
+            "utilisation": row[response_column(name, "utilisation")],
+            "expected_utilisation": expected_u,
+            "measured": row[response_column(name, "measured")],
+            "residual": residual,
+            "z": z,
+        })
+    return {
+        "id": row["id"],
+        "bridge_id": row["bridge_id"],
+        "passed_at": _TIME.dump_python(row["passed_at"], mode="json"),
+        "created_at": _TIME.dump_python(row["created_at"], mode="json"),
+        "client_passage_id": row["client_passage_id"],
+        "inputs": {name: row[name] for name in body["inputs"]},
+        "responses": responses,
+        "characteristic_quantile": body["characteristic_quantile"],
+        "governing_criterion": row["governing_criterion"],
+        "max_utilisation": row["max_utilisation"],
+        "verdict": row["verdict"],
+        "verdict_reason": reason,
+        "in_domain": row["in_domain"],
+        "warnings": warnings,
+        "anomalies": anomalies,
+        "monitored": row["monitored"],
+        "model_id": body["model_id"],
+        "model_version": row["model_version"],
+    }

@@ -1,0 +1,115 @@
+"""SQL of the passages table: contexts, stored answers, listings and their filters.
+
+The answers are rebuilt from the typed columns by :mod:`app.passage_codec`; contexts are
+immutable and content-addressed, so one process-wide cache serves every database.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from datetime import UTC, datetime
+from typing import Any
+
+from sqlalchemy import BigInteger, ColumnElement, Connection, Select, literal, select, true
+from sqlalchemy.dialects import postgresql, sqlite
+from sqlalchemy.orm import Session
+
+from app.errors import InvalidInput
+from app.orm import PassageContextRow, passage_contexts_table, passages_table
+from app.passage_codec import decode
+
+P = passages_table.c
+_contexts: dict[int, dict[str, Any]] = {}
+
+
+def insert_contexts(conn: Connection, bodies: Mapping[int, dict[str, Any]]) -> None:
+    """Store the contexts ``{id: body}`` a batch of passages refers to (known ones are kept)."""
+    new = [{"id": cid, "body": body} for cid, body in bodies.items()]
+    if not new:
+        return
+    dialect = conn.dialect.name
+    table = passage_contexts_table
+    stmt = (postgresql.insert(table) if dialect == "postgresql" else sqlite.insert(table))
+    conn.execute(stmt.on_conflict_do_nothing(index_elements=["id"]), new)
+
+
+def contexts(db: Session | Connection, ids: Iterable[int]) -> dict[int, dict[str, Any]]:
+    """Context bodies by id (cached; read from the database on a miss)."""
+    wanted = set(ids)
+    missing = [cid for cid in wanted if cid not in _contexts]
+    if missing:
+        stmt = select(PassageContextRow.id, PassageContextRow.body).where(
+            PassageContextRow.id.in_(missing))
+        for cid, body in db.execute(stmt):
+            _contexts[cid] = body
+    return {cid: _contexts[cid] for cid in wanted}
+
+
+def answers(db: Session | Connection, rows: Sequence[Any]) -> list[dict[str, Any]]:
+    """The acknowledged answers of stored rows (``select(passages_table)`` rows), in order."""
+    bodies = contexts(db, {r.context_id for r in rows})
+    return [decode(r._mapping, bodies[r.context_id]) for r in rows]
+
+
+def after(order: str, seq: int | None) -> ColumnElement[bool]:
+    """Rows after ``seq`` in the listing order (all rows when ``seq`` is None).
+
+    ``seq`` is bound as a 64-bit integer, so a cursor beyond any stored row matches no row
+    (asc) or every row (desc) instead of overflowing.
+    """
+    if seq is None:
+        return true()
+    bound = literal(seq, BigInteger())
+    return P.seq > bound if order == "asc" else P.seq < bound
+
+
+def listing(
+    bridge_id: str | None,
+    since: datetime | None,
+    until: datetime | None,
+    verdict: str | None,
+    governing_criterion: str | None,
+    order: str,
+) -> Select[Any]:
+    """Stored passages matching the filters, in storage order ``order`` (asc or desc).
+
+    Each filter, alone or with ``bridge_id``, is served by an index (tests/app/test_store_plans.py).
+
+    Raises
+    ------
+    InvalidInput
+        ``since`` later than ``until``.
+    """
+    if since is not None and until is not None and since > until:
+        raise InvalidInput("query.since: must not be later than until",
+                           {"query.since": "query.since: must not be later than until"})
+    stmt = select(passages_table).order_by(P.seq if order == "asc" else P.seq.desc())
+    if bridge_id is not None:
+        stmt = stmt.where(P.bridge_id == bridge_id)
+    if since is not None:
+        stmt = stmt.where(P.passed_at >= since.astimezone(UTC))
+    if until is not None:
+        stmt = stmt.where(P.passed_at < until.astimezone(UTC))
+    if verdict is not None:
+        stmt = stmt.where(P.verdict == verdict)
+    if governing_criterion is not None:
+        stmt = stmt.where(P.governing_criterion == governing_criterion)
+    return stmt
+
+
+def by_client_ids(db: Session | Connection, keys: Sequence[tuple[str, str]]) -> dict[
+        tuple[str, str], Any]:
+    """Stored rows by ``(bridge_id, client_passage_id)``."""
+    found: dict[tuple[str, str], Any] = {}
+    for bridge_id in {b for b, _ in keys}:
+        ids = [c for b, c in keys if b == bridge_id]
+        stmt = select(passages_table).where(P.bridge_id == bridge_id,
+                                            P.client_passage_id.in_(ids))
+        for row in db.execute(stmt):
+            found[(row.bridge_id, row.client_passage_id)] = row
+    return found
+
+
+def by_id(db: Session | Connection, passage_id: str) -> Any | None:
+    """The stored row of one passage, or None."""
+    return db.execute(select(passages_table).where(P.id == passage_id)).first()
