@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install test lint serve bench bench-service clean paper-model
+.PHONY: install test lint serve bench bench-service clean paper-model browser dashboard-figures
 
 install: $(STAMP)
 
@@ -16,8 +16,17 @@ $(STAMP): pyproject.toml
 
 # Two pytest workers (pytest-xdist) on the machine's 2 cores; hypothesis keeps its files out
 # of the checkout.
-test: install
+test: install browser
 	HYPOTHESIS_STORAGE_DIRECTORY=$${TMPDIR:-/tmp}/bridgesafe-hypothesis $(BIN)/python -m pytest -q -n 2
+
+# The distribution's headless Chromium for the dashboard's browser tests (Playwright drives
+# /usr/bin/chromium; never `playwright install`). Needs root (CI runs as root) the first time.
+browser:
+	test -x /usr/bin/chromium || (apt-get update && apt-get install -y --no-install-recommends chromium)
+
+# Screenshots of the dashboard for README.md, written into docs/figures/dashboard/
+dashboard-figures: install browser
+	$(BIN)/python benchmarks/dashboard_screenshots.py --out docs/figures/dashboard
 
 lint: install
 	$(BIN)/ruff check simcore app tests benchmarks

@@ -10,6 +10,7 @@ from contextlib import asynccontextmanager
 from fastapi import Depends, FastAPI
 
 from app import __doc__ as app_doc
+from app import dashboard
 from app.db import make_engine, make_sessionmaker, migrate, startup_lock
 from app.deps import ReadScope, document_open_access
 from app.docs_ui import install_docs
@@ -140,6 +141,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     document_open_access(app, settings)
     document_sample_cap(app, settings.max_exceedance_samples)
     install_docs(app)
+    app.include_router(dashboard.router)  # /dashboard pages (docs/dashboard.md)
     for module in (health, bridges, models, passages, monitoring, exceedance, reliability, admin,
                    keys):
         app.include_router(module.router)
