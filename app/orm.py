@@ -19,6 +19,7 @@ from sqlalchemy import (
     Index,
     Integer,
     LargeBinary,
+    SmallInteger,
     String,
     Table,
     Text,
@@ -147,7 +148,8 @@ passages_table = Table(
     Column("passed_at", UtcTimestamp(), nullable=False),
     Column("created_at", UtcTimestamp(), nullable=False),
     Column("verdict", String(16), nullable=False),
-    Column("governing_criterion", String(64), nullable=True),
+    #: Position of the governing output in app.vocab.OUTPUT_NAMES (app.passage_codec).
+    Column("governing_criterion", SmallInteger(), nullable=True),
     Column("max_utilisation", Float(), nullable=True),
     Column("in_domain", Boolean(), nullable=False),
     Column("monitored", Boolean(), nullable=False),

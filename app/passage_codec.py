@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import struct
 import zlib
 from collections.abc import Mapping
@@ -69,14 +68,24 @@ def _exact(value: Any) -> bytes:
                       separators=(",", ":")).encode()
 
 
+def criterion_code(name: str | None) -> int | None:
+    """Stored code of a governing criterion: its position in ``app.vocab.OUTPUT_NAMES``
+    (which only ever grows at the end)."""
+    return None if name is None else OUTPUT_NAMES.index(name)
+
+
+def criterion_name(code: int | None) -> str | None:
+    """Inverse of :func:`criterion_code`."""
+    return None if code is None else OUTPUT_NAMES[code]
+
+
 def context_of(answer: Mapping[str, Any]) -> dict[str, Any]:
     """The shared part of ``answer`` (see the module docstring)."""
     return {
         "characteristic_quantile": answer["characteristic_quantile"],
         "model_id": answer["model_id"],
         "inputs": list(answer["inputs"]),
-        "responses": [{k: r[k] for k in ("name", "unit", "skill", "surrogate_log_std", "limit",
-                                          "limit_basis")} for r in answer["responses"]],
+        "responses": [{k: r[k] for k in _SHARED} for r in answer["responses"]],
     }
 
 
@@ -86,12 +95,40 @@ def context_id(body: Mapping[str, Any]) -> int:
     return int.from_bytes(hashlib.sha256(_canonical(body)).digest()[:8], "big", signed=True)
 
 
-def _pack_floats(values: list[float | None]) -> bytes:
-    return struct.pack(f"<{len(values)}d", *(math.nan if v is None else v for v in values))
+def _pack_floats(values: list[float | None], same: list[bool]) -> bytes:
+    """Null mask, then a mask of the values equal to their response's characteristic value
+    (the 95 % bound usually is), then the other values as little-endian float64."""
+    rest = [v for v, s in zip(values, same, strict=True) if v is not None and not s]
+    return (_mask([v is None for v in values]) + _mask(same)
+            + struct.pack(f"<{len(rest)}d", *rest))
 
 
-def _unpack_floats(data: bytes, n: int) -> list[float | None]:
-    return [None if math.isnan(v) else v for v in struct.unpack_from(f"<{n}d", data, 1)]
+def _unpack_floats(data: bytes, n: int, characteristic: list[float]
+                   ) -> tuple[list[float | None], int]:
+    """Inverse of :func:`_pack_floats` from offset 1; returns the values and the end offset."""
+    width = (n + 7) // 8
+    null, same = _unmask(data, 1, n), _unmask(data, 1 + width, n)
+    k = sum(1 for a, b in zip(null, same, strict=True) if not a and not b)
+    start = 1 + 2 * width
+    rest = iter(struct.unpack_from(f"<{k}d", data, start))
+    per = len(DETAIL_FLOATS)
+    values = [None if null[i] else characteristic[i // per] if same[i] else next(rest)
+              for i in range(n)]
+    return values, start + 8 * k
+
+
+def _mask(bits: list[bool]) -> bytes:
+    return sum(1 << i for i, b in enumerate(bits) if b).to_bytes((len(bits) + 7) // 8, "little")
+
+
+def _unmask(data: bytes, offset: int, n: int) -> list[bool]:
+    value = int.from_bytes(data[offset:offset + (n + 7) // 8], "little")
+    return [bool(value >> i & 1) for i in range(n)]
+
+
+def _identical(a: float | None, b: float | None) -> bool:
+    """Same float64 bits (so 0.0 and -0.0 differ)."""
+    return a is not None and b is not None and struct.pack("<d", a) == struct.pack("<d", b)
 
 
 def _compress(text: bytes) -> bytes:
@@ -116,8 +153,7 @@ def encode(answer: Mapping[str, Any], passed_at: datetime, created_at: datetime,
     CodecError
         :func:`decode` would not give back ``answer`` byte for byte.
     """
-    body = context_of(answer)
-    cid = context_id(body)
+    cid, body = _context(answer)
     responses = answer["responses"]
     row: dict[str, Any] = {
         "id": answer["id"],
@@ -125,7 +161,7 @@ def encode(answer: Mapping[str, Any], passed_at: datetime, created_at: datetime,
         "passed_at": passed_at,
         "created_at": created_at,
         "verdict": answer["verdict"],
-        "governing_criterion": answer["governing_criterion"],
+        "governing_criterion": criterion_code(answer["governing_criterion"]),
         "max_utilisation": answer["max_utilisation"],
         "in_domain": answer["in_domain"],
         "monitored": answer["monitored"],
@@ -142,15 +178,41 @@ def encode(answer: Mapping[str, Any], passed_at: datetime, created_at: datetime,
         row[response_column(name, "utilisation")] = r["utilisation"]
         row[response_column(name, "measured")] = r["measured"]
     floats: list[float | None] = []
+    same: list[bool] = []
     for r in responses:
         low, high = r["interval_90"]
         floats += [r["std"], low, high, r["scatter_cov"], r["expected_utilisation"],
                    r["residual"], r["z"]]
+        same += [False, False, _identical(high, r["characteristic_value"])] + [False] * 4
     text = _canonical([answer["verdict_reason"], answer["warnings"], answer["anomalies"]])
-    row["detail"] = bytes([DETAIL_VERSION]) + _pack_floats(floats) + _compress(text)
-    if _exact(decode(row, body)) != _exact(answer):
+    row["detail"] = bytes([DETAIL_VERSION]) + _pack_floats(floats, same) + _compress(text)
+    if not _same(decode(row, body), answer):
         raise CodecError(f"passage {answer['id']}: the stored form would change the answer")
     return row, cid, body
+
+
+_SHARED = ("name", "unit", "skill", "surrogate_log_std", "limit", "limit_basis")
+_known: dict[tuple[Any, ...], tuple[int, dict[str, Any]]] = {}
+
+
+def _context(answer: Mapping[str, Any]) -> tuple[int, dict[str, Any]]:
+    """Id and body of the answer's context (memoised: hashing JSON per passage is slow)."""
+    key = (answer["characteristic_quantile"], answer["model_id"], tuple(answer["inputs"]),
+           *(tuple(r[k] for k in _SHARED) for r in answer["responses"]))
+    found = _known.get(key)
+    if found is None:
+        body = context_of(answer)
+        found = _known[key] = (context_id(body), body)
+    return found
+
+
+def _same(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
+    """Equal with the keys in the same order: the JSON texts are identical (floats come back
+    as the same float64, so == is exact here; cheaper than encoding both)."""
+    def keys(x: Mapping[str, Any]) -> list[list[str]]:
+        return [list(x), list(x["inputs"]), *(list(r) for r in x["responses"])]
+
+    return a == b and keys(a) == keys(b)
 
 
 def encode_verbatim(answer: Mapping[str, Any], passed_at: datetime, created_at: datetime,
@@ -166,7 +228,7 @@ def encode_verbatim(answer: Mapping[str, Any], passed_at: datetime, created_at: 
         "passed_at": passed_at,
         "created_at": created_at,
         "verdict": answer["verdict"],
-        "governing_criterion": answer.get("governing_criterion"),
+        "governing_criterion": criterion_code(answer.get("governing_criterion")),
         "max_utilisation": answer.get("max_utilisation"),
         "in_domain": bool(answer.get("in_domain", True)),
         "monitored": bool(answer.get("monitored", False)),
@@ -202,8 +264,9 @@ def decode(row: Mapping[str, Any], body: Mapping[str, Any]) -> dict[str, Any]:
         raise CodecError(f"passage {row['id']}: unknown detail layout {detail[0]}")
     shapes = body["responses"]
     n = len(shapes) * len(DETAIL_FLOATS)
-    floats = _unpack_floats(detail, n)
-    reason, warnings, anomalies = json.loads(_decompress(detail[1 + 8 * n:]))
+    characteristic = [row[response_column(s["name"], "characteristic")] for s in shapes]
+    floats, end = _unpack_floats(detail, n, characteristic)
+    reason, warnings, anomalies = json.loads(_decompress(detail[end:]))
     responses = []
     for i, shape in enumerate(shapes):
         name = shape["name"]
@@ -235,7 +298,7 @@ def decode(row: Mapping[str, Any], body: Mapping[str, Any]) -> dict[str, Any]:
         "inputs": {name: row[name] for name in body["inputs"]},
         "responses": responses,
         "characteristic_quantile": body["characteristic_quantile"],
-        "governing_criterion": row["governing_criterion"],
+        "governing_criterion": criterion_name(row["governing_criterion"]),
         "max_utilisation": row["max_utilisation"],
         "verdict": row["verdict"],
         "verdict_reason": reason,

@@ -10,13 +10,33 @@ from collections.abc import Iterable, Mapping, Sequence
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import BigInteger, ColumnElement, Connection, Select, literal, select, true
+from sqlalchemy import (
+    BigInteger,
+    ColumnElement,
+    Connection,
+    Select,
+    case,
+    cast,
+    func,
+    literal,
+    select,
+    true,
+    type_coerce,
+)
 from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.orm import Session
 
 from app.errors import InvalidInput
-from app.orm import PassageContextRow, passage_contexts_table, passages_table
-from app.passage_codec import decode
+from app.orm import (
+    EPOCH,
+    MICROSECOND,
+    PassageContextRow,
+    passage_contexts_table,
+    passages_table,
+    response_column,
+)
+from app.passage_codec import criterion_code, decode
+from app.vocab import OUTPUT_NAMES, VERDICTS
 
 P = passages_table.c
 _contexts: dict[int, dict[str, Any]] = {}
@@ -93,7 +113,7 @@ def listing(
     if verdict is not None:
         stmt = stmt.where(P.verdict == verdict)
     if governing_criterion is not None:
-        stmt = stmt.where(P.governing_criterion == governing_criterion)
+        stmt = stmt.where(P.governing_criterion == criterion_code(governing_criterion))
     return stmt
 
 
@@ -113,3 +133,70 @@ def by_client_ids(db: Session | Connection, keys: Sequence[tuple[str, str]]) -> 
 def by_id(db: Session | Connection, passage_id: str) -> Any | None:
     """The stored row of one passage, or None."""
     return db.execute(select(passages_table).where(P.id == passage_id)).first()
+
+
+#: Microseconds per summary bucket on SQLite (months are calendar months, see _bucket_start).
+_MICROS = {"hour": 3_600_000_000, "day": 86_400_000_000}
+
+
+def _bucket_start(dialect: str, bucket: str) -> ColumnElement[Any]:
+    """SQL of the UTC start of a passage's bucket: integer microseconds on SQLite, a
+    timestamp without zone (UTC) on PostgreSQL."""
+    if dialect == "postgresql":
+        return func.date_trunc(bucket, func.timezone("UTC", P.passed_at))
+    micros = type_coerce(P.passed_at, BigInteger())
+    if bucket == "month":
+        seconds = func.strftime("%s", micros // 1_000_000, "unixepoch", "start of month")
+        return cast(seconds, BigInteger) * 1_000_000
+    return (micros // _MICROS[bucket]) * _MICROS[bucket]
+
+
+def summary_rows(db: Session, bridge_id: str, since: datetime, until: datetime,
+                 bucket: str) -> tuple[list[Any], dict[str, dict[Any, float]]]:
+    """Aggregates of a bridge's passages with ``since <= passed_at < until`` per bucket.
+
+    Returns the rows of the aggregate query (``start``, ``passages``, ``n_<verdict>``, and
+    per quantity column ``n_<column>`` and ``max_<column>``), and per quantity column the
+    nearest-rank 95th percentile by bucket start. Everything is computed in SQL:
+    ``percentile_disc`` on PostgreSQL, a ranking window on SQLite (which has no percentile).
+    """
+    dialect = db.get_bind().dialect.name
+    start = _bucket_start(dialect, bucket).label("start")
+    where = (P.bridge_id == bridge_id, P.passed_at >= since, P.passed_at < until)
+    columns = summary_columns()
+    aggregates = [
+        func.count().label("passages"),
+        *[func.sum(case((P.verdict == v, 1), else_=0)).label(f"n_{v}") for v in VERDICTS],
+        *[func.count(P[c]).label(f"n_{c}") for c in columns],
+        *[func.max(P[c]).label(f"max_{c}") for c in columns],
+    ]
+    if dialect == "postgresql":
+        aggregates += [func.percentile_disc(0.95).within_group(P[c]).label(f"p95_{c}")
+                       for c in columns]
+    stmt = select(start, *aggregates).where(*where).group_by(start).order_by(start)
+    rows = list(db.execute(stmt))
+    if dialect == "postgresql":
+        return rows, {c: {r.start: getattr(r, f"p95_{c}") for r in rows} for c in columns}
+    p95: dict[str, dict[Any, float]] = {}
+    for c in columns:
+        ranked = (select(start, P[c].label("v"),
+                         func.row_number().over(partition_by=start, order_by=P[c]).label("rn"),
+                         func.count().over(partition_by=start).label("n"))
+                  .where(*where, P[c].is_not(None)).subquery())
+        # nearest rank ceil(0.95 n) in integer arithmetic (SQLite divides integers exactly)
+        pick = select(ranked.c.start, ranked.c.v).where(
+            ranked.c.rn == (ranked.c.n * 95 + 99) // 100)
+        p95[c] = {s: v for s, v in db.execute(pick)}
+    return rows, p95
+
+
+def bucket_datetime(start: Any) -> datetime:
+    """A bucket start of :func:`summary_rows` as an aware UTC datetime."""
+    if isinstance(start, datetime):
+        return start.replace(tzinfo=UTC)
+    return EPOCH + int(start) * MICROSECOND
+
+
+def summary_columns() -> list[str]:
+    """The passage columns a summary reports: each output's utilisation and measured value."""
+    return [response_column(o, k) for o in OUTPUT_NAMES for k in ("utilisation", "measured")]

@@ -22,7 +22,8 @@ OutputName = Literal[
     "max_carbody_vertical_acceleration_m_s2",
     "max_carbody_lateral_acceleration_m_s2",
 ]
-#: The outputs in their fixed order (stored passage columns, CSV columns).
+#: The outputs in their fixed order (stored passage columns and criterion codes, CSV
+#: columns); a new output is appended, never inserted.
 OUTPUT_NAMES: tuple[str, ...] = get_args(OutputName)
 KNOWN_OUTPUTS: frozenset[str] = frozenset(OUTPUT_NAMES)
 

@@ -1,18 +1,26 @@
-"""Bridges: list, get, create (admin), inspection update (admin)."""
+"""Bridges: list, get, summary of the stored passages, create (admin), inspection update
+(admin)."""
 
 from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Path, Response
+from fastapi import APIRouter, Path, Query, Response
+from fastapi.responses import JSONResponse
 
 from app.deps import AdminDep, ReadScope, RuntimeDep, SessionDep
 from app.schemas.bridges import BRIDGE_ID_PATTERN, BridgeCreate, BridgeOut, BridgeUpdate
-from app.schemas.common import error_responses
+from app.schemas.common import UtcSafeDatetime, error_responses
+from app.schemas.summary import BridgeSummary, Bucket
 from app.services import bridges as service
+from app.services import passages
 
 router = APIRouter(prefix="/v1/bridges", tags=["bridges"], responses=error_responses(401, 403))
 BridgeId = Annotated[str, Path(pattern=BRIDGE_ID_PATTERN, examples=["paper-23m"])]
+_SINCE = ("passed_at >= since (ISO 8601 with zone); default: until minus 7 days (hour), "
+          "365 days (day) or 3653 days (month)")
+_UNTIL = "passed_at < until (ISO 8601 with zone); default: now"
+_BUCKET = "UTC calendar hour, day or month"
 
 
 @router.get("", dependencies=[ReadScope])
@@ -25,6 +33,22 @@ def list_bridges(rt: RuntimeDep) -> list[BridgeOut]:
 def get_bridge(bridge_id: BridgeId, rt: RuntimeDep) -> BridgeOut:
     """One bridge."""
     return rt.bridge(bridge_id)
+
+
+@router.get("/{bridge_id}/summary", dependencies=[ReadScope], responses=error_responses(404))
+def get_summary(
+    bridge_id: BridgeId,
+    rt: RuntimeDep,
+    session: SessionDep,
+    since: Annotated[UtcSafeDatetime | None, Query(description=_SINCE)] = None,
+    until: Annotated[UtcSafeDatetime | None, Query(description=_UNTIL)] = None,
+    bucket: Annotated[Bucket, Query(description=_BUCKET)] = "day",
+) -> BridgeSummary:
+    """The bridge's stored passages per UTC hour, day or month: count, verdicts, and the
+    maximum and 95th percentile of each criterion's utilisation and each measured response
+    (computed in the database)."""
+    return JSONResponse(  # type: ignore[return-value]
+        passages.summary(rt, session, bridge_id, since, until, bucket))
 
 
 @router.post("", status_code=201, responses={**error_responses(409, 413, 503), 201: {

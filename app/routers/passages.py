@@ -22,7 +22,7 @@ from app.schemas.passages import (
     PassagePage,
 )
 from app.services import passages as service
-from app.vocab import Verdict
+from app.vocab import OutputName, Verdict
 
 router = APIRouter(prefix="/v1/passages", tags=["passages"],
                    responses=error_responses(401, 403))
@@ -31,6 +31,7 @@ _SINCE = "passed_at >= since" + _WINDOW
 _UNTIL = "passed_at < until" + _WINDOW
 _CURSOR = "next_cursor of the previous page (same filters and order)"
 _ORDER = "asc: oldest first (default); desc: newest first"
+_GOVERNING = "only passages whose governing criterion (largest utilisation) is this output"
 #: Unknown bridge (404), idempotency conflict or no active model (409), body above the cap
 #: (413), failed database write (503).
 _INGEST_ERRORS = error_responses(404, 409, 413, 503)
@@ -84,6 +85,7 @@ def list_passages(
     since: Annotated[UtcSafeDatetime | None, Query(description=_SINCE)] = None,
     until: Annotated[UtcSafeDatetime | None, Query(description=_UNTIL)] = None,
     verdict: Verdict | None = None,
+    governing_criterion: Annotated[OutputName | None, Query(description=_GOVERNING)] = None,
     cursor: Annotated[Cursor | None, Query(max_length=64, description=_CURSOR)] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     order: Annotated[ListOrder, Query(description=_ORDER)] = "asc",
@@ -93,14 +95,15 @@ def list_passages(
     """Stored passages in storage order (``order``, oldest first by default); ``format=csv``
     (or Accept: text/csv) streams all matches from ``cursor`` on."""
     if format == "csv" or (format is None and accept is not None and "text/csv" in accept):
-        lines = service.csv_lines(rt, bridge_id, since, until, verdict, cursor, order)
+        lines = service.csv_lines(rt, bridge_id, since, until, verdict, cursor, order,
+                                  governing_criterion)
         return StreamingResponse(
             lines,
             media_type="text/csv",
             headers={"Content-Disposition": 'attachment; filename="passages.csv"'},
         )
     items, next_cursor = service.page(session, bridge_id, since, until, verdict, cursor, limit,
-                                      order)
+                                      order, governing_criterion)
     return JSONResponse({"items": items, "next_cursor": next_cursor})
 
 

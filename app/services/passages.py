@@ -6,7 +6,7 @@ import hashlib
 import json
 import uuid
 from collections.abc import Iterator, Sequence
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 from fastapi.concurrency import run_in_threadpool
@@ -17,7 +17,7 @@ from app import passage_store as store
 from app.errors import Conflict, InvalidInput, NotFound
 from app.evaluation import Evaluation, evaluate
 from app.monitoring.monitor import Batch, MonitoredPassage, Residuals
-from app.orm import utcnow
+from app.orm import response_column, utcnow
 from app.passage_codec import encode
 from app.runtime import Runtime
 from app.schemas.bridges import BridgeOut
@@ -28,8 +28,9 @@ from app.schemas.passages import (
     decode_cursor,
     encode_cursor,
 )
+from app.schemas.summary import BridgeSummary, Bucket
 from app.surrogate import Surrogate
-from app.vocab import KNOWN_OUTPUTS, OutputName, Verdict
+from app.vocab import KNOWN_OUTPUTS, OUTPUT_NAMES, VERDICTS, OutputName, Verdict
 from app.writer import DuplicatePassage
 
 #: Attempts when a concurrent request stores the same idempotency key first.
@@ -293,3 +294,63 @@ def _csv_rows(rt: Runtime, stmt: Select[Any], order: ListOrder, after: int | Non
                       "anomalies": " ".join(a.get("anomalies", []))}
             yield ",".join(_csv_cell(values.get(c)) for c in CSV_COLUMNS) + "\r\n"
         after = rows[-1].seq
+
+
+#: Default summary window per bucket width, and the most buckets one query may span.
+SUMMARY_DEFAULT_WINDOW = {"hour": timedelta(days=7), "day": timedelta(days=365),
+                          "month": timedelta(days=3653)}
+MAX_SUMMARY_BUCKETS = 10_000
+_BUCKET_WIDTH = {"hour": timedelta(hours=1), "day": timedelta(days=1),
+                 "month": timedelta(days=28)}
+
+
+def _bucket_end(start: datetime, bucket: Bucket) -> datetime:
+    if bucket != "month":
+        return start + _BUCKET_WIDTH[bucket]
+    year, month = divmod(start.month, 12)
+    return start.replace(year=start.year + year, month=month + 1)
+
+
+def summary(rt: Runtime, session: Session, bridge_id: str, since: datetime | None,
+            until: datetime | None, bucket: Bucket = "day") -> dict[str, Any]:
+    """Counts, verdicts, and maximum and 95th percentile of each criterion's utilisation
+    and each measured response, per UTC bucket of a bridge's stored passages.
+
+    Default window: the last 7 days (hour), 365 days (day) or 3653 days (month) up to now.
+
+    Raises
+    ------
+    NotFound
+        Unknown bridge.
+    InvalidInput
+        ``since`` not before ``until``, or more than MAX_SUMMARY_BUCKETS buckets.
+    """
+    rt.bridge(bridge_id)
+    until = (until or utcnow()).astimezone(UTC)
+    since = (since or until - SUMMARY_DEFAULT_WINDOW[bucket]).astimezone(UTC)
+    if since >= until:
+        message = "query.since: must be earlier than until"
+        raise InvalidInput(message, {"query.since": message})
+    if (until - since) / _BUCKET_WIDTH[bucket] > MAX_SUMMARY_BUCKETS:
+        message = (f"query.since: at most {MAX_SUMMARY_BUCKETS} {bucket} buckets per query; "
+                   "narrow since/until or use a wider bucket")
+        raise InvalidInput(message, {"query.since": message})
+    rows, p95 = store.summary_rows(session, bridge_id, since, until, bucket)
+    buckets = []
+    for r in rows:
+        start = store.bucket_datetime(r.start)
+        stats: dict[str, dict[str, Any]] = {"utilisation": {}, "measured": {}}
+        for output in OUTPUT_NAMES:
+            for kind in stats:
+                column = response_column(output, kind)
+                n = getattr(r, f"n_{column}")
+                if n:
+                    stats[kind][output] = {"n": n, "max": getattr(r, f"max_{column}"),
+                                           "p95": p95[column][r.start]}
+        buckets.append({"start": start, "end": _bucket_end(start, bucket),
+                        "passages": r.passages,
+                        "verdicts": {v: int(getattr(r, f"n_{v}")) for v in VERDICTS},
+                        **stats})
+    return BridgeSummary.model_validate(
+        {"bridge_id": bridge_id, "bucket": bucket, "since": since, "until": until,
+         "buckets": buckets}).model_dump(mode="json")

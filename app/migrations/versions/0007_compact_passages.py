@@ -69,7 +69,7 @@ def _new_passages(name: str, sqlite: bool) -> list[Any]:
         sa.Column("passed_at", _time(sqlite), nullable=False),
         sa.Column("created_at", _time(sqlite), nullable=False),
         sa.Column("verdict", sa.String(16), nullable=False),
-        sa.Column("governing_criterion", sa.String(64), nullable=True),
+        sa.Column("governing_criterion", sa.SmallInteger(), nullable=True),
         sa.Column("max_utilisation", sa.Float(), nullable=True),
         sa.Column("in_domain", sa.Boolean(), nullable=False),
         sa.Column("monitored", sa.Boolean(), nullable=False),
