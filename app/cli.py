@@ -1,10 +1,11 @@
-"""Command line: ``python -m app.cli migrate|register|serve``."""
+"""Command line: ``python -m app.cli migrate|register|serve|archive``."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 from sqlalchemy import func, select
@@ -61,6 +62,75 @@ def _register(settings: Settings) -> tuple[dict[str, object], int]:
     return summary, 0
 
 
+def _utc_time(value: str) -> datetime:
+    """``--before``: an ISO 8601 date or time; without a zone it is UTC."""
+    try:
+        when = datetime.fromisoformat(value)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(
+            f"not an ISO 8601 date or time: {value!r} (e.g. 2026-01-01 or "
+            "2026-01-01T00:00:00Z)") from exc
+    return when.replace(tzinfo=UTC) if when.tzinfo is None else when.astimezone(UTC)
+
+
+def _archive(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``archive``: passages older than the retention (or ``--before``) to Parquet files."""
+    from pydantic import ValidationError
+    from sqlalchemy.exc import SQLAlchemyError
+    from tqdm import tqdm
+
+    from app.archive import (
+        DEFAULT_ROWS_PER_FILE,
+        MAX_ROWS_PER_FILE,
+        Archive,
+        ArchiveError,
+        open_database,
+    )
+
+    try:
+        settings = get_settings()
+    except ValidationError as exc:
+        parser.error(f"invalid settings: {exc}")
+    rows_per_file = DEFAULT_ROWS_PER_FILE if args.rows_per_file is None else args.rows_per_file
+    if not 1 <= rows_per_file <= MAX_ROWS_PER_FILE:
+        parser.error(f"--rows-per-file must lie in 1..{MAX_ROWS_PER_FILE}, got {rows_per_file}")
+    cutoff = args.before
+    if cutoff is None:
+        if settings.passage_retention_days is None:
+            parser.error("no cutoff: PASSAGE_RETENTION_DAYS is unset (passages are kept for "
+                         "ever) and --before is not given")
+        cutoff = datetime.now(UTC) - timedelta(days=settings.passage_retention_days)
+    root = settings.archive_dir.resolve()
+    try:
+        engine = open_database(settings.database_url)
+        try:
+            archive = Archive(engine, root, cutoff, rows_per_file)
+            due, _kept = archive.due()
+            with tqdm(total=due, unit="passage", file=sys.stderr,
+                      disable=not sys.stderr.isatty()) as bar:
+                def line(text: str) -> None:
+                    bar.write(text, file=sys.stdout)
+                    sys.stdout.flush()
+
+                summary = archive.run(args.dry_run, line, bar.update)
+        finally:
+            engine.dispose()
+    except (ArchiveError, SQLAlchemyError, OSError) as exc:
+        print(f"archive failed: {exc}", file=sys.stderr)
+        return 1
+    verb = "would archive" if args.dry_run else "archived"
+    done = (f"{verb} {summary.passages} passages in {summary.files} files under {root} "
+            f"(passed before {cutoff.isoformat()})")
+    if summary.completed_files:
+        done += (f"; {summary.completed_passages} passages already in {summary.completed_files} "
+                 "files of an interrupted run deleted")
+    if summary.kept:
+        done += (f"; {summary.kept} older passages kept (on SQLite the newest stored one, "
+                 "measured ones after the learnt state's checkpoint)")
+    print(done, flush=True)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code."""
     parser = argparse.ArgumentParser(prog="python -m app.cli", description=__doc__)
@@ -76,7 +146,21 @@ def main(argv: list[str] | None = None) -> int:
     serve.add_argument("--port", type=int, default=8000)
     serve.add_argument("--workers", type=int, default=1,
                        help="uvicorn worker processes (1 = in this process)")
+    archive = sub.add_parser(
+        "archive",
+        help="write passages that passed before now - PASSAGE_RETENTION_DAYS (or --before) to "
+        "Parquet files under ARCHIVE_DIR, verify each, then delete its passages; safe to "
+        "interrupt and re-run (docs/service.md)")
+    archive.add_argument("--before", type=_utc_time, default=None,
+                         help="archive the passages that passed before this ISO 8601 date or "
+                         "time (UTC unless it has a zone) instead of the retention's cutoff")
+    archive.add_argument("--dry-run", action="store_true",
+                         help="only list the files that would be written")
+    archive.add_argument("--rows-per-file", type=int, default=None,
+                         help="passages per file at most (default 10000)")
     args = parser.parse_args(argv)
+    if args.command == "archive":
+        return _archive(args, parser)
     settings = get_settings()
     if args.command == "migrate":
         from app.db import migrate

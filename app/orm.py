@@ -165,15 +165,19 @@ passages_table = Table(
     #: The rest of the answer, packed (app.passage_codec): spreads, intervals, residuals,
     #: the verdict's reason, warnings and anomalies.
     Column("detail", LargeBinary(), nullable=False),
+    # (migration 0007 leaves the trailing seq out on SQLite, whose indexes end with it anyway)
     Index("ux_passages_id", "id", unique=True),
     Index("ux_passages_client_id", "bridge_id", "client_passage_id", unique=True),
+    # storage order (everything, one bridge)
     Index("ix_passages_bridge_seq", "bridge_id", "seq"),
-    Index("ix_passages_bridge_passed", "bridge_id", "passed_at"),
-    Index("ix_passages_passed", "passed_at"),
-    Index("ix_passages_verdict_seq", "verdict", "seq"),
-    Index("ix_passages_bridge_verdict_seq", "bridge_id", "verdict", "seq"),
-    Index("ix_passages_governing_seq", "governing_criterion", "seq"),
-    Index("ix_passages_bridge_governing_seq", "bridge_id", "governing_criterion", "seq"),
+    # passage-time order (any time, verdict or criterion filter, alone or with a bridge)
+    Index("ix_passages_passed", "passed_at", "seq"),
+    Index("ix_passages_bridge_passed", "bridge_id", "passed_at", "seq"),
+    Index("ix_passages_verdict_passed", "verdict", "passed_at", "seq"),
+    Index("ix_passages_bridge_verdict_passed", "bridge_id", "verdict", "passed_at", "seq"),
+    Index("ix_passages_governing_passed", "governing_criterion", "passed_at", "seq"),
+    Index("ix_passages_bridge_governing_passed", "bridge_id", "governing_criterion",
+          "passed_at", "seq"),
 )
 
 

@@ -21,6 +21,7 @@ from sqlalchemy import (
     literal,
     select,
     true,
+    tuple_,
     type_coerce,
 )
 from sqlalchemy.dialects import postgresql, sqlite
@@ -31,6 +32,7 @@ from app.orm import (
     EPOCH,
     MICROSECOND,
     PassageContextRow,
+    UtcTimestamp,
     passage_contexts_table,
     passages_table,
     response_column,
@@ -71,16 +73,30 @@ def answers(db: Session | Connection, rows: Sequence[Any]) -> list[dict[str, Any
     return [decode(r._mapping, bodies[r.context_id]) for r in rows]
 
 
-def after(order: str, seq: int | None) -> ColumnElement[bool]:
-    """Rows after ``seq`` in the listing order (all rows when ``seq`` is None).
+def time_ordered(since: datetime | None, until: datetime | None, verdict: str | None,
+                 governing_criterion: str | None) -> bool:
+    """Whether a listing is in passage-time order (passed_at, then seq): with a time,
+    verdict or criterion filter. Everything, or one bridge, is listed in storage order, so
+    a client following the newest passages never misses one stored late with an old time."""
+    return any(f is not None for f in (since, until, verdict, governing_criterion))
 
-    ``seq`` is bound as a 64-bit integer, so a cursor beyond any stored row matches no row
+
+def after(order: str, position: tuple[int | None, int] | None) -> ColumnElement[bool]:
+    """Rows after the cursor ``position`` (app.schemas.passages.CursorPosition) in the
+    listing's order; all rows when None.
+
+    Numbers are bound as 64-bit integers, so a cursor beyond any stored row matches no row
     (asc) or every row (desc) instead of overflowing.
     """
-    if seq is None:
+    if position is None:
         return true()
+    passed_us, seq = position
     bound = literal(seq, BigInteger())
-    return P.seq > bound if order == "asc" else P.seq < bound
+    if passed_us is None:
+        return P.seq > bound if order == "asc" else P.seq < bound
+    when = literal(EPOCH + passed_us * MICROSECOND, UtcTimestamp())
+    row, cut = tuple_(P.passed_at, P.seq), tuple_(when, bound)
+    return row > cut if order == "asc" else row < cut
 
 
 def listing(
@@ -91,9 +107,11 @@ def listing(
     governing_criterion: str | None,
     order: str,
 ) -> Select[Any]:
-    """Stored passages matching the filters, in storage order ``order`` (asc or desc).
+    """Stored passages matching the filters, in ``order`` (asc or desc) of storage, or of
+    passage time when :func:`time_ordered`.
 
-    Each filter, alone or with ``bridge_id``, is served by an index (tests/app/test_store_plans.py).
+    Each filter, alone or with ``bridge_id``, is served by an index in that order
+    (tests/app/store/test_plans.py).
 
     Raises
     ------
@@ -103,7 +121,9 @@ def listing(
     if since is not None and until is not None and since > until:
         raise InvalidInput("query.since: must not be later than until",
                            {"query.since": "query.since: must not be later than until"})
-    stmt = select(passages_table).order_by(P.seq if order == "asc" else P.seq.desc())
+    keys = ([P.passed_at, P.seq] if time_ordered(since, until, verdict, governing_criterion)
+            else [P.seq])
+    stmt = select(passages_table).order_by(*(k if order == "asc" else k.desc() for k in keys))
     if bridge_id is not None:
         stmt = stmt.where(P.bridge_id == bridge_id)
     if since is not None:
@@ -115,6 +135,13 @@ def listing(
     if governing_criterion is not None:
         stmt = stmt.where(P.governing_criterion == criterion_code(governing_criterion))
     return stmt
+
+
+def position_of(row: Any, time_order: bool) -> tuple[int | None, int]:
+    """The cursor position of a listed row."""
+    if not time_order:
+        return None, row.seq
+    return (row.passed_at - EPOCH) // MICROSECOND, row.seq
 
 
 def by_client_ids(db: Session | Connection, keys: Sequence[tuple[str, str]]) -> dict[

@@ -36,6 +36,16 @@ class Settings(BaseSettings):
         description="Writable root where retrains write <bridge>/<version>/ (and their "
         "campaigns); scanned at start-up beside MODELS_DIR.",
     )
+    passage_retention_days: int | None = Field(
+        default=None, ge=1,
+        description="Days a passage stays in the database after it passed; older ones are "
+        "moved to ARCHIVE_DIR by python -m app.cli archive. Unset = kept for ever.",
+    )
+    archive_dir: Path = Field(
+        default=Path("data") / "archive",
+        description="Writable root of the passage archive: <bridge>/<YYYY-MM>/part-<first "
+        "seq>-<last seq>.parquet, written by python -m app.cli archive.",
+    )
     admin_api_key: SecretStr | None = Field(
         default=None,
         description="Bootstrap admin key (every scope) for X-API-Key, not stored; unset, empty "

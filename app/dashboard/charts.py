@@ -43,7 +43,7 @@ def utilisation_over_time(passages: list[dict[str, Any]], warning: float) -> Mar
     for i, name in enumerate(names):
         values = [(r or {}).get("utilisation") for r in (response(p, name) for p in passages)]
         series.append(Series(short(name), xs, values, _colour(i), points=len(passages) < 3,
-                             attrs={"data-criterion": name}))
+                             attrs={"data-criterion": name}, with_xs=False))
     return line_chart(
         "utilisation", "Utilisation per criterion", series, "passed at (UTC)",
         "utilisation (characteristic / limit)",

@@ -29,7 +29,7 @@ PAGE_ROWS = 1000
 #: Passages behind the fleet's "worst utilisation over the last N passages".
 FLEET_LAST_N = 1000
 #: Most passages the bridge page plots (the newest of the chosen time range).
-MAX_PLOTTED = 2000
+MAX_PLOTTED = 1000
 #: Most passages read for the fleet's "worst over the last 24 h".
 MAX_WINDOW_READ = 50_000
 #: Time ranges of the bridge page (query ``range``): hours, ``None`` for all.
@@ -37,9 +37,10 @@ RANGES: dict[str, float | None] = {"1h": 1, "24h": 24, "7d": 168, "30d": 720, "a
 
 
 def read_passages(session: Session, bridge_id: str, limit: int,
-                  since: datetime | None = None) -> list[dict[str, Any]]:
+                  since: datetime | None = None) -> tuple[list[dict[str, Any]], bool]:
     """The newest ``limit`` stored passages of a bridge (``passed_at >= since`` if given),
-    newest first (storage order), as the stored PassageOut JSON of ``GET /v1/passages``.
+    newest first (storage order), as the stored PassageOut JSON of ``GET /v1/passages``, and
+    whether more (older) ones match.
 
     The dashboard's only passage read (through ``app.services.passages.page``).
     """
@@ -51,7 +52,7 @@ def read_passages(session: Session, bridge_id: str, limit: int,
         out += items
         if cursor is None:
             break
-    return out
+    return out, cursor is not None
 
 
 def passed_at(passage: dict[str, Any]) -> datetime:
@@ -101,8 +102,8 @@ def fleet(session: Session, rt: Runtime) -> list[FleetRow]:
     rows = []
     since = utcnow() - timedelta(hours=24)
     for bridge in sorted(rt.bridges.values(), key=lambda b: b.id):
-        recent = read_passages(session, bridge.id, FLEET_LAST_N)
-        window = read_passages(session, bridge.id, MAX_WINDOW_READ, since=since)
+        recent, _ = read_passages(session, bridge.id, FLEET_LAST_N)
+        window, _ = read_passages(session, bridge.id, MAX_WINDOW_READ, since=since)
         rows.append(FleetRow(
             bridge=bridge, model=active_model(session, rt, bridge),
             last=recent[0] if recent else None,
@@ -154,9 +155,8 @@ def bridge_view(session: Session, rt: Runtime, bridge_id: str, range_: str) -> B
     bridge = rt.bridge(bridge_id)
     hours = RANGES[range_]
     since = utcnow() - timedelta(hours=hours) if hours is not None else None
-    passages = read_passages(session, bridge_id, MAX_PLOTTED + 1, since=since)
-    truncated = len(passages) > MAX_PLOTTED
-    passages = sorted(passages[:MAX_PLOTTED], key=passed_at)
+    passages, truncated = read_passages(session, bridge_id, MAX_PLOTTED, since=since)
+    passages = sorted(passages, key=passed_at)
     return BridgeView(bridge=bridge, range=range_, passages=passages, truncated=truncated,
                       model=active_model(session, rt, bridge),
                       state=learnt_state(session, rt, bridge_id),

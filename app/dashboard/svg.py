@@ -104,6 +104,8 @@ class Series:
     colour: str
     points: bool = False
     attrs: dict[str, str] = field(default_factory=dict)
+    #: Put the xs in ``data-xs`` (off where the chart names its x elsewhere, e.g. by ids).
+    with_xs: bool = True
 
 
 @dataclass
@@ -249,8 +251,8 @@ def line_chart(chart: str, title: str, series: list[Series], x_label: str, y_lab
     out += _axes(frame, x_label, y_label, x_time)
     out += [_hline(frame, h) for h in hlines]
     for s in series:
-        attrs = {"data-series": s.name, "data-xs": _data(s.xs), "data-values": _data(s.ys),
-                 **s.attrs}
+        attrs = {"data-series": s.name, **({"data-xs": _data(s.xs)} if s.with_xs else {}),
+                 "data-values": _data(s.ys), **s.attrs}
         out.append(f'<g class="series"{_attrs(attrs)}>')
         if s.points:
             out += [f'<circle cx="{_num(frame.x(x))}" cy="{_num(frame.y(y))}" r="2.5" '

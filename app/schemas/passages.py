@@ -311,32 +311,39 @@ ListOrder = Literal["asc", "desc"]
 
 #: Largest row number a cursor may carry (a signed 64-bit SQL integer).
 MAX_CURSOR_SEQ = 2**63 - 1
-_CURSOR = re.compile(r"s(0|[1-9][0-9]{0,18})")
+#: ``s<seq>``: a position in storage order; ``t<passed_at in µs since 1970>.<seq>``: a
+#: position in passage-time order (listings filtered by time, verdict or criterion).
+_CURSOR = re.compile(r"(?:s|t(0|[1-9][0-9]{0,17})\.)(0|[1-9][0-9]{0,18})")
 CURSOR_MESSAGE = "not a cursor issued by this service"
+#: Position after which a page continues: (passed_at in µs since 1970 or None in storage
+#: order, seq).
+CursorPosition = tuple[int | None, int]
 
 
-def encode_cursor(seq: int) -> str:
-    """Opaque cursor for the rows after ``seq`` (in the listing's order)."""
-    return base64.urlsafe_b64encode(f"s{seq}".encode()).decode().rstrip("=")
+def encode_cursor(seq: int, passed_at_us: int | None = None) -> str:
+    """Opaque cursor for the rows after ``seq`` (storage order) or after
+    ``(passed_at_us, seq)`` (passage-time order), in the listing's direction."""
+    raw = f"s{seq}" if passed_at_us is None else f"t{passed_at_us}.{seq}"
+    return base64.urlsafe_b64encode(raw.encode()).decode().rstrip("=")
 
 
-def decode_cursor(cursor: str) -> int:
+def decode_cursor(cursor: str) -> CursorPosition:
     """Inverse of :func:`encode_cursor`.
 
     Raises
     ------
     PydanticCustomError
-        Not a cursor this service issued: not ``s<seq>`` in base64, or ``seq`` not an
-        ASCII decimal in [0, 2**63 - 1] (larger ones overflow a SQL integer).
+        Not a cursor this service issued: not ``s<seq>`` or ``t<µs>.<seq>`` in base64, or a
+        number not an ASCII decimal in [0, 2**63 - 1] (larger ones overflow a SQL integer).
     """
     try:
         raw = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4)).decode("ascii")
     except (ValueError, UnicodeDecodeError):
         raw = ""
     match = _CURSOR.fullmatch(raw)
-    if match is None or int(match[1]) > MAX_CURSOR_SEQ:
+    if match is None or any(int(g) > MAX_CURSOR_SEQ for g in match.groups() if g):
         raise PydanticCustomError("cursor_invalid", CURSOR_MESSAGE)
-    return int(match[1])
+    return (int(match[1]) if match[1] is not None else None), int(match[2])
 
 
 def _check_cursor(cursor: str) -> str:

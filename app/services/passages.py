@@ -22,6 +22,7 @@ from app.passage_codec import encode
 from app.runtime import Runtime
 from app.schemas.bridges import BridgeOut
 from app.schemas.passages import (
+    CursorPosition,
     ListOrder,
     PassageIn,
     PassageOut,
@@ -202,12 +203,35 @@ def page(
 
     ``cursor`` must have passed :data:`app.schemas.passages.Cursor`.
     """
-    after = store.after(order, decode_cursor(cursor) if cursor else None)
+    time_order = store.time_ordered(since, until, verdict, governing_criterion)
+    after = store.after(order, _position(cursor, time_order))
     stmt = store.listing(bridge_id, since, until, verdict, governing_criterion, order)
     rows = list(session.execute(stmt.where(after).limit(limit + 1)))
     more = len(rows) > limit
     rows = rows[:limit]
-    return store.answers(session, rows), (encode_cursor(rows[-1].seq) if more and rows else None)
+    next_cursor = None
+    if more and rows:
+        passed_us, seq = store.position_of(rows[-1], time_order)
+        next_cursor = encode_cursor(seq, passed_us)
+    return store.answers(session, rows), next_cursor
+
+
+def _position(cursor: str | None, time_order: bool) -> CursorPosition | None:
+    """The position of a cursor (already checked by app.schemas.passages.Cursor).
+
+    Raises
+    ------
+    InvalidInput
+        A cursor of a listing in the other order (storage / passage time).
+    """
+    if cursor is None:
+        return None
+    position = decode_cursor(cursor)
+    if (position[0] is not None) != time_order:
+        message = ("query.cursor: a cursor of a listing with other filters (pass the same "
+                   "filters and order as for the page that gave it)")
+        raise InvalidInput(message, {"query.cursor": message})
+    return position
 
 
 def get(session: Session, passage_id: str) -> dict[str, Any]:
@@ -272,13 +296,14 @@ def csv_lines(
     Arguments are checked before the first line is produced (errors are 4xx, not a
     broken stream); ``cursor`` must have passed :data:`app.schemas.passages.Cursor`.
     """
-    after = decode_cursor(cursor) if cursor else None
+    time_order = store.time_ordered(since, until, verdict, governing_criterion)
+    after = _position(cursor, time_order)
     stmt = store.listing(bridge_id, since, until, verdict, governing_criterion, order)
-    return _csv_rows(rt, stmt, order, after)
+    return _csv_rows(rt, stmt, order, after, time_order)
 
 
-def _csv_rows(rt: Runtime, stmt: Select[Any], order: ListOrder, after: int | None
-              ) -> Iterator[str]:
+def _csv_rows(rt: Runtime, stmt: Select[Any], order: ListOrder, after: CursorPosition | None,
+              time_order: bool) -> Iterator[str]:
     yield ",".join(CSV_COLUMNS) + "\r\n"
     while True:
         with rt.sessions() as session:
@@ -293,7 +318,7 @@ def _csv_rows(rt: Runtime, stmt: Select[Any], order: ListOrder, after: int | Non
                                              ("measured", "measured"), ("z", "z"))},
                       "anomalies": " ".join(a.get("anomalies", []))}
             yield ",".join(_csv_cell(values.get(c)) for c in CSV_COLUMNS) + "\r\n"
-        after = rows[-1].seq
+        after = store.position_of(rows[-1], time_order)
 
 
 #: Default summary window per bucket width, and the most buckets one query may span.

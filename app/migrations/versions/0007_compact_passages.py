@@ -45,12 +45,13 @@ _INDEXES = (
     ("ux_passages_id", ["id"], True),
     ("ux_passages_client_id", ["bridge_id", "client_passage_id"], True),
     ("ix_passages_bridge_seq", ["bridge_id", "seq"], False),
-    ("ix_passages_bridge_passed", ["bridge_id", "passed_at"], False),
-    ("ix_passages_passed", ["passed_at"], False),
-    ("ix_passages_verdict_seq", ["verdict", "seq"], False),
-    ("ix_passages_bridge_verdict_seq", ["bridge_id", "verdict", "seq"], False),
-    ("ix_passages_governing_seq", ["governing_criterion", "seq"], False),
-    ("ix_passages_bridge_governing_seq", ["bridge_id", "governing_criterion", "seq"], False),
+    ("ix_passages_passed", ["passed_at", "seq"], False),
+    ("ix_passages_bridge_passed", ["bridge_id", "passed_at", "seq"], False),
+    ("ix_passages_verdict_passed", ["verdict", "passed_at", "seq"], False),
+    ("ix_passages_bridge_verdict_passed", ["bridge_id", "verdict", "passed_at", "seq"], False),
+    ("ix_passages_governing_passed", ["governing_criterion", "passed_at", "seq"], False),
+    ("ix_passages_bridge_governing_passed",
+     ["bridge_id", "governing_criterion", "passed_at", "seq"], False),
 )
 _CHUNK = 2000
 
@@ -132,6 +133,8 @@ def upgrade() -> None:
     op.drop_table("passages")
     op.rename_table("passages_v7", "passages")
     for name, columns, unique in _INDEXES:
+        if sqlite and columns[-1] == "seq":  # every SQLite index ends with the rowid (seq)
+            columns = columns[:-1]
         op.create_index(name, "passages", columns, unique=unique)
     if not sqlite:
         conn.execute(sa.text("SELECT setval(pg_get_serial_sequence('passages', 'seq'), "
