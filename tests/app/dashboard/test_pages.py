@@ -36,8 +36,9 @@ def _series(page: Any, chart: str) -> dict[str, dict[str, Any]]:
     found = page.eval_on_selector_all(
         f'svg[data-chart="{chart}"] g.series',
         "els => els.map(e => Object.assign({}, e.dataset))")
-    return {s.get("criterion") or s["series"]: {**s, "values": json.loads(s["values"]),
-                                                "xs": json.loads(s["xs"])} for s in found}
+    return {s.get("criterion") or s["series"]: {
+        **s, "values": json.loads(s["values"]), "xs": json.loads(s.get("xs", "null"))}
+        for s in found}
 
 
 def _bars(page: Any, chart: str) -> list[dict[str, Any]]:
