@@ -114,12 +114,12 @@ def test_summary_refuses_bad_windows_and_unknown_bridges(client: TestClient) -> 
     resp = client.get(url, params={"since": "2026-02-01T00:00:00Z",
                                    "until": "2026-01-01T00:00:00Z"})
     assert resp.status_code == 422 and error_of(resp)[0] == "validation_error"
-    assert "query.since" in resp.json()["fields"]
+    assert "query.since" in [f["field"] for f in resp.json()["fields"]]
     resp = client.get(url, params={"bucket": "hour", "since": "2020-01-01T00:00:00Z",
                                    "until": "2026-01-01T00:00:00Z"})
     assert resp.status_code == 422 and "10000" in error_of(resp)[1]
     resp = client.get(url, params={"bucket": "week"})
-    assert resp.status_code == 422 and "query.bucket" in resp.json()["fields"]
+    assert resp.status_code == 422 and "query.bucket" in [f["field"] for f in resp.json()["fields"]]
     assert client.get("/v1/bridges/nowhere/summary").status_code == 404
     empty = client.get(url).json()
     assert empty["bucket"] == "day" and empty["buckets"] == []
