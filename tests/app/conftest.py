@@ -2,7 +2,9 @@
 server the tests start), real small ONNX models, the app with its lifespan.
 
 Every test that takes ``database_url`` (through ``make_settings`` or ``client``) runs once per
-backend; its id names the backend (``[sqlite]``, ``[postgresql]``).
+backend; its id names the backend (``[sqlite]``, ``[postgresql]``). Both backends start from a
+migrated template (migrations themselves: test_migrations.py, test_postgres.py, and every test
+whose service starts on an empty SQLite file).
 """
 
 from __future__ import annotations
@@ -96,13 +98,30 @@ def postgres() -> Iterator[PostgresServer]:
     shutil.rmtree(root, ignore_errors=True)
 
 
+@pytest.fixture(scope="session")
+def sqlite_template(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A migrated SQLite file that every migrated SQLite test database is copied from (a
+    migration from scratch costs about 0.4 s, a copy a millisecond)."""
+    from app.db import migrate
+
+    path = tmp_path_factory.mktemp("sqlite-template") / "template.db"
+    migrate(f"sqlite:///{path}")
+    assert not path.with_name(path.name + "-wal").exists(), "the template is checkpointed"
+    return path
+
+
 def new_database_url(request: pytest.FixtureRequest, backend: str, tmp_path: Path,
                      name: str = "test.db", migrated: bool = True) -> str:
     """URL of a fresh database on ``backend`` for the requesting test: a SQLite file under
-    ``tmp_path``, or a new database on the session's PostgreSQL server (a migrated copy unless
+    ``tmp_path`` (a copy of the migrated template, or no file with ``migrated=False``), or a
+    new database on the session's PostgreSQL server (a migrated copy unless
     ``migrated=False``), dropped after the test."""
     if backend == "sqlite":
-        return f"sqlite:///{tmp_path / 'db' / name}"
+        path = tmp_path / "db" / name
+        if migrated:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(request.getfixturevalue("sqlite_template"), path)
+        return f"sqlite:///{path}"
     server: PostgresServer = request.getfixturevalue("postgres")
     url = server.new_database(migrated)
     request.addfinalizer(lambda: server.drop(url))
