@@ -198,13 +198,16 @@ def bridge_page(request: Request, bridge_id: BridgeId, session: SessionDep, rt: 
         "metrics": data.output_metrics(view.model) if view.model else {},
         "open_alerts": [a for a in view.alerts if a.status == "open"],
         "last": view.passages[-1] if view.passages else None,
-        "reliability_request": _reliability_request(bridge_id).model_dump_json(),
+        "reliability_request": _reliability_request(rt, bridge_id).model_dump_json(),
     })
 
 
-def _reliability_request(bridge_id: str) -> ReliabilityIn:
-    """The one-year reliability query of the bridge page (``POST /v1/reliability``)."""
-    return ReliabilityIn(bridge_id=bridge_id, criterion="all",
+def _reliability_request(rt: Runtime, bridge_id: str) -> ReliabilityIn:
+    """The one-year reliability query of the bridge page (``POST /v1/reliability``), within
+    this server's MAX_EXCEEDANCE_SAMPLES."""
+    budget = min(ReliabilityIn.model_fields["max_evaluations"].default,
+                 rt.settings.max_exceedance_samples)
+    return ReliabilityIn(bridge_id=bridge_id, criterion="all", max_evaluations=budget,
                          passages_per_year=PASSAGES_PER_YEAR, years=1.0, seed=0)
 
 
@@ -221,7 +224,7 @@ async def _reliability(request: Request, rt: Runtime, bridge_id: str
     if hit is not None and hit[0] == key:
         return hit[1]
     result, speeds = await asyncio.gather(
-        rt.run_query(compute_reliability, rt, _reliability_request(bridge_id)),
+        rt.run_query(compute_reliability, rt, _reliability_request(rt, bridge_id)),
         rt.run_query(compute_speed_limits, rt, bridge_id, PASSAGES_PER_YEAR))
     cache[bridge_id] = (key, (result, speeds))
     return result, speeds

@@ -38,6 +38,13 @@ class Seeded:
     job_id: str
 
 
+@pytest.fixture(params=["sqlite"])
+def backend(request: pytest.FixtureRequest) -> str:
+    """SQLite only here: the dashboard reads through the same services on every backend, and
+    the key lookups it relies on are tested on both in tests/app/test_auth.py."""
+    return str(request.param)
+
+
 @pytest.fixture(scope="session")
 def seeded(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Seeded]:
     """A uvicorn (thread) on a fresh SQLite database with the small test model of
