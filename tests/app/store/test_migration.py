@@ -1,0 +1,89 @@
+"""Migration 0007 on a database written in the 0006 layout (a JSON answer per passage): every
+stored answer comes back byte for byte from the compact layout, an answer of an older shape is
+kept verbatim, the sequence continues, and a downgrade gives the JSON answers back."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import pytest
+import sqlalchemy as sa
+from alembic import command
+from fastapi.testclient import TestClient
+
+from app.main import create_app
+from app.settings import Settings
+from tests.app.conftest import new_database_url
+from tests.app.test_migrations import _alembic
+
+OLD_PASSAGES = sa.table(
+    "passages", sa.column("seq", sa.Integer()), sa.column("id", sa.String()),
+    sa.column("bridge_id", sa.String()), sa.column("passed_at", sa.DateTime(timezone=True)),
+    sa.column("verdict", sa.String()), sa.column("client_passage_id", sa.String()),
+    sa.column("request_sha256", sa.String()), sa.column("answer", sa.JSON()),
+    sa.column("created_at", sa.DateTime(timezone=True)))
+
+
+def _exact(value: Any) -> bytes:
+    return json.dumps(value, ensure_ascii=False, allow_nan=False, separators=(",", ":")).encode()
+
+
+def _served(make_settings: Callable[..., Settings]) -> list[dict[str, Any]]:
+    """Answers of the current service (the shapes the 0006 layout stored)."""
+    with TestClient(create_app(make_settings())) as client:
+        resp = client.post("/v1/passages/batch", json={"passages": [
+            {"bridge_id": "paper-23m", "speed_kmh": 300.0, "client_passage_id": "a"},
+            {"bridge_id": "paper-23m", "speed_kmh": 590.0},
+            {"bridge_id": "paper-23m", "speed_kmh": 280.0,
+             "measured": {"max_deck_acceleration_m_s2": 0.8}}]})
+        assert resp.status_code == 201, resp.text
+        return list(resp.json()["passages"])
+
+
+def test_0006_rows_upgrade_byte_for_byte_and_downgrade(
+    request: pytest.FixtureRequest, backend: str, tmp_path: Path,
+    make_settings: Callable[..., Settings],
+) -> None:
+    served = _served(make_settings)
+    legacy = {**served[0], "id": "f" * 32, "client_passage_id": None}
+    del legacy["anomalies"], legacy["monitored"]  # an answer from before migration 0005
+    answers = [*served, legacy]
+    url = new_database_url(request, backend, tmp_path, "old.db", migrated=False)
+    if backend == "sqlite":
+        (tmp_path / "db").mkdir(exist_ok=True)
+    cfg = _alembic(url.replace("%", "%%"))
+    command.upgrade(cfg, "0006")
+    engine = sa.create_engine(url)
+    with engine.begin() as conn:
+        conn.execute(sa.insert(OLD_PASSAGES), [{
+            "seq": 10 + i, "id": a["id"], "bridge_id": a["bridge_id"],
+            "passed_at": datetime.fromisoformat(a["passed_at"]), "verdict": a["verdict"],
+            "client_passage_id": a["client_passage_id"],
+            "request_sha256": "ab" * 32 if a["client_passage_id"] else "", "answer": a,
+            "created_at": datetime.fromisoformat(a["created_at"])} for i, a in enumerate(answers)])
+    command.upgrade(cfg, "head")
+    with TestClient(create_app(make_settings(database_url=url))) as client:
+        for a in answers:
+            assert client.get(f"/v1/passages/{a['id']}").content == _exact(a)
+        listed = client.get("/v1/passages").json()["items"]
+        assert [_exact(x) for x in listed] == [_exact(a) for a in answers]
+        new = client.post("/v1/passages", json={"bridge_id": "paper-23m", "speed_kmh": 301.0})
+        assert new.status_code == 201
+        last = client.get("/v1/passages", params={"order": "desc", "limit": 1}).json()
+        assert last["items"][0]["id"] == new.json()["id"], "the sequence continues after 13"
+    with engine.connect() as conn:
+        detail_versions = {r.id: r.detail[0] for r in conn.execute(
+            sa.text("SELECT id, detail FROM passages"))}
+    assert detail_versions[legacy["id"]] == 0 and detail_versions[served[0]["id"]] == 1
+    command.downgrade(cfg, "0006")
+    with engine.connect() as conn:
+        back = {r.id: r.answer for r in conn.execute(sa.select(OLD_PASSAGES))}
+        hashes = {r.id: r.request_sha256 for r in conn.execute(sa.select(OLD_PASSAGES))}
+    engine.dispose()
+    for a in answers:
+        assert _exact(back[a["id"]]) == _exact(a)
+    assert hashes[served[0]["id"]] == "ab" * 32 and hashes[served[1]["id"]] == ""
