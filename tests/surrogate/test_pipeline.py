@@ -1,17 +1,13 @@
 """The service's retrain entry point and the train/export CLI."""
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
 from simcore import pipeline
+from simcore.cli import main
 from simcore.surrogate.gate import DEFAULT_THRESHOLDS, GateRejected
 from tests.surrogate.conftest import CHEAP_BASE
-
-REPO = Path(__file__).resolve().parents[2]
 
 
 def test_retrain_exports_a_gated_version(tmp_path) -> None:
@@ -48,26 +44,24 @@ def test_retrain_worse_than_the_active_model_is_rejected(tmp_path) -> None:
     assert not (tmp_path / "b1" / "5").exists(), "a rejected model is never written"
 
 
-def test_cli_train_then_export(tmp_path, small_dataset) -> None:
+def test_cli_train_then_export(tmp_path, small_dataset, capsys) -> None:
+    """``simcore train`` then ``export`` through the CLI's ``main`` in this process (each
+    ``python -m simcore`` would spend seconds importing; tests/cli runs the module itself)."""
     bundle = tmp_path / "bundle.pkl"
-    run = [sys.executable, "-m", "simcore"]
-    trained = subprocess.run(
-        [*run, "train", str(small_dataset), "--out", str(bundle), "--hidden", "4"],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert trained.returncode == 0, trained.stderr
-    metrics = json.loads(trained.stdout)["metrics"]
+    status = main(["train", str(small_dataset), "--out", str(bundle), "--hidden", "4"])
+    out, err = capsys.readouterr()
+    assert status == 0, err
+    metrics = json.loads(out)["metrics"]
     assert metrics["max_midspan_displacement_m"]["skill"] > 0.7, f"learnt: {metrics}"
-    export = [*run, "export", str(bundle), "--bridge-id", "b", "--version", "1",
+    export = ["export", str(bundle), "--bridge-id", "b", "--version", "1",
               "--models-dir", str(tmp_path / "models")]
-    exported = subprocess.run(export, cwd=REPO, capture_output=True, text=True, timeout=120)
-    assert exported.returncode == 0, exported.stderr
-    again = subprocess.run(export, cwd=REPO, capture_output=True, text=True, timeout=120)
-    assert again.returncode == 2, "an existing version is a user error (exit 2)"
-    assert again.stderr.count("\n") == 1 and "exists" in again.stderr, again.stderr
+    status = main(export)
+    out, err = capsys.readouterr()
+    assert status == 0, err
+    assert json.loads(out)["model_dir"] == str(tmp_path / "models" / "b" / "1")
+    assert main(export) == 2, "an existing version is a user error (exit 2)"
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "exists" in err, err
 
 
 def test_retrain_plans_are_centred_on_the_inspection_state() -> None:
