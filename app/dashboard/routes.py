@@ -8,7 +8,7 @@ import math
 from collections.abc import Callable, Coroutine
 from pathlib import Path
 from typing import Annotated, Any, Literal
-from urllib.parse import parse_qs, quote
+from urllib.parse import parse_qs, quote, urlparse
 
 from fastapi import APIRouter, Query, Request, Response
 from fastapi import Path as PathParam
@@ -46,7 +46,7 @@ SECURITY_HEADERS = {
     "img-src 'self' data:; connect-src 'self'; form-action 'self'; frame-ancestors 'none'; "
     "base-uri 'none'",
     "X-Content-Type-Options": "nosniff",
-    "Referrer-Policy": "no-referrer",
+    "Referrer-Policy": "same-origin",  # a form of ours still sends its real Origin
     "Cache-Control": "no-store",
 }
 #: Train passages a year behind the bridge page's one-year reliability (100 a day).
@@ -132,7 +132,11 @@ def login_form(request: Request, next: str | None = None) -> HTMLResponse:
 
 @router.post("/login")
 async def login(request: Request, rt: RuntimeDep) -> Response:
-    """Check the key of the form; if it may read, keep it in the dashboard cookie."""
+    """Check the key of the form; if it may read, keep it in the dashboard cookie. A form
+    posted from another site's page (its ``Origin`` not this server) is refused (403)."""
+    origin = request.headers.get("origin")
+    if origin is not None and urlparse(origin).netloc != request.url.netloc:  # "null" too
+        return _error_page(request, 403, "Forbidden", "log in from this server's own page")
     form = parse_qs((await request.body()).decode("utf-8", "replace"))
     key = (form.get("key") or [""])[0].strip()
     target = _safe_next((form.get("next") or [""])[0])

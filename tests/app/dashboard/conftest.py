@@ -36,6 +36,7 @@ class Seeded:
     passage_ids: list[str]
     api: httpx.Client
     job_id: str
+    models: Path
 
 
 @pytest.fixture(params=["sqlite"])
@@ -68,7 +69,7 @@ def seeded(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Seeded]:
             job = api.post("/admin/retrain", headers=ADMIN, json={
                 "bridge_id": "paper-23m", "n_samples": 100, "seed": 5})
             job.raise_for_status()
-            yield Seeded(base, ids, api, job.json()["id"])
+            yield Seeded(base, ids, api, job.json()["id"], models)
 
 
 @pytest.fixture(scope="session")

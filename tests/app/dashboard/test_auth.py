@@ -100,6 +100,19 @@ def test_login_never_redirects_off_the_dashboard(closed: TestClient) -> None:
         assert _login(closed, key, target).headers["location"] == "/dashboard"
 
 
+def test_a_login_posted_from_another_site_is_refused(closed: TestClient) -> None:
+    _, key = _key(closed, "read")
+    answer = closed.post("/dashboard/login", content=f"key={key}&next=/dashboard", headers={
+        "Content-Type": "application/x-www-form-urlencoded", "Origin": "https://evil.example"})
+    assert answer.status_code == 403 and "set-cookie" not in answer.headers
+    opaque = closed.post("/dashboard/login", content=f"key={key}", headers={
+        "Content-Type": "application/x-www-form-urlencoded", "Origin": "null"})
+    assert opaque.status_code == 403
+    same = closed.post("/dashboard/login", content=f"key={key}&next=/dashboard", headers={
+        "Content-Type": "application/x-www-form-urlencoded", "Origin": "http://testserver"})
+    assert same.status_code == 303
+
+
 def test_logout_deletes_the_cookie(closed: TestClient) -> None:
     _, key = _key(closed, "read")
     _login(closed, key)

@@ -12,9 +12,12 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from tests.app.conftest import ADMIN
+import httpx
+
+from app.settings import Settings
+from tests.app.conftest import ADMIN, ADMIN_KEY
 from tests.app.dashboard.conftest import EMPTY_BRIDGE, N_SEEDED, Seeded, screenshot
-from tests.app.dashboard.harness import watched_page
+from tests.app.dashboard.harness import serve, watched_page
 
 BRIDGE = "paper-23m"
 
@@ -117,7 +120,7 @@ def _check_reliability(page: Any, reliability: dict[str, Any], speeds: dict[str,
     assert {b["criterion"] for b in bars} == set(periods)
     for b in bars:
         period = periods[b["criterion"]]
-        assert float(b["value"]) == period["reliability_index"]
+        assert json.loads(b["value"]) == period["reliability_index"]  # null: P of 0 or 1
         target = period["target_reliability_index"]
         assert b["target"] == ("null" if target is None else repr(target))
     curves = _series(page, "speed-curve")
@@ -224,3 +227,29 @@ def test_a_request_to_another_host_is_seen_and_refused(seeded: Seeded, context: 
     page.evaluate("fetch('http://192.0.2.1/x').catch(() => null)")
     page.wait_for_timeout(200)
     assert visit.refused == ["http://192.0.2.1/x"]
+
+
+def test_login_keeps_the_key_out_of_reach_of_scripts_and_pages(
+        seeded: Seeded, context: Any, tmp_path: Path) -> None:
+    """With REQUIRE_API_KEYS the browser is sent to the login form, then back with a cookie
+    no script can read; no page shows the key."""
+    settings = Settings(database_url=f"sqlite:///{tmp_path / 'keys.db'}",  # type: ignore[call-arg]
+                        models_dir=seeded.models, retrained_models_dir=tmp_path / "retrained",
+                        admin_api_key=ADMIN_KEY, require_api_keys=True)
+    with serve(settings) as base:
+        key = httpx.post(f"{base}/admin/keys", headers=ADMIN, timeout=30,
+                         json={"name": "control-room", "scopes": ["read"]}).json()["key"]
+        page, visit = watched_page(context)
+        page.goto(f"{base}/dashboard/models", wait_until="load")
+        assert "/dashboard/login?next=" in page.url
+        page.fill("input[name=key]", key)
+        page.click("form.login button[type=submit]")
+        page.wait_for_url(f"{base}/dashboard/models")
+        assert page.evaluate("document.cookie") == ""  # HttpOnly
+        assert key not in page.content()
+        (cookie,) = context.cookies(f"{base}/dashboard")
+        assert (cookie["httpOnly"], cookie["sameSite"], cookie["path"]) == (
+            True, "Strict", "/dashboard")
+        page.goto(f"{base}/dashboard", wait_until="load")
+        assert key not in page.content() and "Fleet" in page.inner_text("h1")
+        visit.check()
