@@ -144,18 +144,24 @@ def fleet_worst(rows: list[tuple[str, float | None, str]]) -> Markup:
 
 def model_skill(versions: list[ModelOut], metrics: dict[str, dict[str, dict[str, Any]]]
                 ) -> Markup | None:
-    """Held-out skill (R^2) of every output for each version side by side."""
-    bars = []
-    for vi, model in enumerate(versions):
-        for output, values in metrics[model.version].items():
-            skill = values.get("skill")
+    """Held-out skill (R^2) of every output, the versions side by side (one colour each)."""
+    outputs = list(dict.fromkeys(o for m in versions for o in metrics[m.version]))
+    bars, groups = [], []
+    for output in outputs:
+        group = [m for m in versions if output in metrics[m.version]]
+        for model in group:
+            skill = metrics[model.version][output].get("skill")
             bars.append(Bar(f"v{model.version} {output}",
                             float(skill) if isinstance(skill, int | float) else None,
-                            _colour(vi), {"data-version": model.version, "data-output": output}))
+                            _colour(versions.index(model)),
+                            {"data-version": model.version, "data-output": output}))
+        groups.append((len(group), short(output)))
     if not bars:
         return None
+    legend = [(f"v{m.version}" + (" (active)" if m.active else ""), _colour(i))
+              for i, m in enumerate(versions)]
     return bar_chart("model-skill", "Held-out skill per output and version", bars,
-                     "skill R^2", y_high=1.0)
+                     "skill R^2", y_high=1.0, groups=groups, legend=legend)
 
 
 def reliability(result: ReliabilityOut) -> Markup | None:

@@ -279,9 +279,12 @@ class Bar:
 
 def bar_chart(chart: str, title: str, bars: list[Bar], y_label: str,
               hlines: Sequence[HLine] = (), bands: Sequence[Band] = (),
-              y_low: float = 0.0, y_high: float | None = None) -> Markup:
+              y_low: float = 0.0, y_high: float | None = None,
+              groups: Sequence[tuple[int, str]] = (),
+              legend: Sequence[tuple[str, str]] = ()) -> Markup:
     """Vertical bars, each ``<rect class="bar" data-label=... data-value=...>``; a missing
-    value draws no bar (``data-value="null"``)."""
+    value draws no bar (``data-value="null"``). ``groups`` (bars per group, label) label
+    consecutive bars together instead of one by one; ``legend`` names the colours."""
     values = [b.value for b in bars if b.value is not None and math.isfinite(b.value)]
     top = y_high if y_high is not None else max(
         [*values, *(h.y for h in hlines), *(b.high for b in bands)], default=1.0) * 1.1
@@ -306,9 +309,16 @@ def bar_chart(chart: str, title: str, bars: list[Bar], y_label: str,
                    f'width="{_num(0.7 * slot)}" height="{_num(abs(base - y))}" '
                    f'fill="{bar.colour}"><title>{escape(bar.label)}: '
                    f'{"n/a" if value is None else tick_label(value)}</title></rect>')
-        out.append(_two_lines(MARGIN_LEFT + (i + 0.5) * slot, frame.height - MARGIN_BOTTOM + 13,
-                              short(bar.label)))
+        if not groups:
+            out.append(_two_lines(MARGIN_LEFT + (i + 0.5) * slot,
+                                  frame.height - MARGIN_BOTTOM + 13, short(bar.label)))
+    first = 0
+    for count, label in groups:
+        out.append(_two_lines(MARGIN_LEFT + (first + count / 2) * slot,
+                              frame.height - MARGIN_BOTTOM + 13, label))
+        first += count
     out += [_hline(frame, h) for h in hlines]
+    out += _legend(frame, list(legend))
     out.append("</svg>")
     return Markup("".join(out))
 
