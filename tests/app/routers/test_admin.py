@@ -167,10 +167,14 @@ def shipped_models(tmp_path: Path) -> Path:
     return root
 
 
+# A rejected job's status and gate are stored like a succeeded job's (both backends:
+# test_retrain_registers_and_activates); the gate itself is the same on either.
+@pytest.mark.parametrize("backend", ["sqlite"], indirect=True)
 def test_a_candidate_failing_the_real_gate_is_rejected(
     make_settings: Callable[..., Settings], shipped_models: Path,
 ) -> None:
-    """40 car31 passages cannot earn activation against the shipped model on 300 fresh ones."""
+    """40 car31 passages cannot earn activation against the shipped model on 300 fresh ones;
+    the rejected job does not block the bridge."""
     with app_with(make_settings, "retrain_tiny", models_dir=shipped_models) as c:
         before = c.post("/v1/passages", json=PASSAGE).json()
         assert before["model_version"] == "1"
@@ -193,9 +197,10 @@ def test_a_candidate_failing_the_real_gate_is_rejected(
         assert c.get("/v1/bridges/paper-23m").json()["active_model_version"] == "1"
         after = c.post("/v1/passages", json=PASSAGE).json()
         assert after["model_version"] == "1" and after["responses"] == before["responses"]
-        again = start(c)
-        assert again["version"] == str(int(job["version"]) + 1), "a rejected job is terminal"
-        assert wait_job(c, again["id"], timeout_s=120)["status"] == "rejected"
+        again = start(c)  # 202, not 409: a rejected job is terminal
+        assert again["version"] == str(int(job["version"]) + 1)
+        cancelled = c.post(f"/admin/jobs/{again['id']}/cancel", headers=ADMIN)
+        assert cancelled.json()["status"] == "cancelled", "no second tiny retrain run"
 
 
 def test_one_retrain_per_bridge_and_interrupted_job_marked_failed(
