@@ -82,6 +82,10 @@ def _batched(seqs: Sequence[int], n: int = 1000) -> Iterator[Sequence[int]]:
         yield seqs[i:i + n]
 
 
+def _passages(n: int) -> str:
+    return f"{n} passage{'' if n == 1 else 's'}"
+
+
 class ArchiveError(RuntimeError):
     """The archive cannot proceed safely (the message says why and what to do)."""
 
@@ -275,7 +279,7 @@ class Archive:
             summary.completed_files += 1
             summary.completed_passages += len(f.seqs)
             advance(len(f.seqs))
-            say(f"{'would delete' if dry_run else 'deleted'} {len(f.seqs)} passages archived "
+            say(f"{'would delete' if dry_run else 'deleted'} {_passages(len(f.seqs))} archived "
                 f"in {f.path} by an interrupted run")
         for bridge_id in self.bridges:
             for start, end in self._months(bridge_id):
@@ -293,7 +297,7 @@ class Archive:
                     summary.files += 1
                     summary.passages += len(rows)
                     advance(len(rows))
-                    say(f"{'would archive' if dry_run else 'archived'} {len(rows)} passages "
+                    say(f"{'would archive' if dry_run else 'archived'} {_passages(len(rows))} "
                         f"of {bridge_id} {start:%Y-%m} to {path}{size}")
         return summary
 

@@ -73,6 +73,10 @@ def _utc_time(value: str) -> datetime:
     return when.replace(tzinfo=UTC) if when.tzinfo is None else when.astimezone(UTC)
 
 
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
 def _archive(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """``archive``: passages older than the retention (or ``--before``) to Parquet files."""
     from pydantic import ValidationError
@@ -119,14 +123,15 @@ def _archive(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         print(f"archive failed: {exc}", file=sys.stderr)
         return 1
     verb = "would archive" if args.dry_run else "archived"
-    done = (f"{verb} {summary.passages} passages in {summary.files} files under {root} "
-            f"(passed before {cutoff.isoformat()})")
+    done = (f"{verb} {_count(summary.passages, 'passage')} in "
+            f"{_count(summary.files, 'file')} under {root} (passed before {cutoff.isoformat()})")
     if summary.completed_files:
-        done += (f"; {summary.completed_passages} passages already in {summary.completed_files} "
-                 "files of an interrupted run deleted")
+        done += (f"; {_count(summary.completed_passages, 'passage')} already in "
+                 f"{_count(summary.completed_files, 'file')} of an interrupted run "
+                 f"{'would be ' if args.dry_run else ''}deleted")
     if summary.kept:
-        done += (f"; {summary.kept} older passages kept (on SQLite the newest stored one, "
-                 "measured ones after the learnt state's checkpoint)")
+        done += (f"; {_count(summary.kept, 'older passage')} kept (on SQLite the newest "
+                 "stored one, measured ones after the learnt state's checkpoint)")
     print(done, flush=True)
     return 0
 

@@ -234,11 +234,11 @@ def test_measured_passages_stay_until_the_learnt_state_holds_them(
         _store(client, _passages(MONTHS[:1], 3) + measured)
         code, out, err = _archive(monkeypatch, capsys, settings, root, "--before", BEFORE)
         assert code == 0, err
-        assert "archived 3 passages in 1 files" in out and "5 older passages kept" in out
+        assert "archived 3 passages in 1 file " in out and "5 older passages kept" in out
         assert client.get(f"/v1/bridges/{BRIDGE}/state").json()["n_passages"] == 5
     code, out, err = _archive(monkeypatch, capsys, settings, root, "--before", BEFORE)
     assert code == 0, err
-    assert "archived 5 passages in 1 files" in out and "kept" not in out
+    assert "archived 5 passages in 1 file " in out and "kept" not in out
     with TestClient(create_app(settings)) as client:
         assert client.get(f"/v1/bridges/{BRIDGE}/state").json()["n_passages"] == 5
     assert sum(_archived(root).values()) == 8
@@ -271,7 +271,7 @@ def test_retention_setting_arguments_and_lock(
     code, out, err = _archive(monkeypatch, capsys, settings, root, "--dry-run",
                               PASSAGE_RETENTION_DAYS="100")
     assert code == 0, err
-    assert "would archive 1 passages in 1 files" in out and not root.exists()
+    assert "would archive 1 passage in 1 file " in out and not root.exists()
 
     root.mkdir()
     with (root / ".archive.lock").open("a") as lock:
@@ -340,8 +340,12 @@ def _kill_fork(argv: list[str], env: dict[str, str], lines: int, rng: random.Ran
 
 
 def test_a_run_killed_at_any_point_and_run_again_loses_and_duplicates_nothing(
-    make_settings: Callable[..., Settings], tmp_path: Path,
+    make_settings: Callable[..., Settings], tmp_path: Path, backend: str,
 ) -> None:
+    """A real ``python -m app.cli archive`` SIGKILLed after its first files (on SQLite; its
+    imports take seconds), then the same command in forked processes SIGKILLed at random
+    points (both backends: to PostgreSQL a killed client is a dropped connection either way),
+    each time checked, then run to the end."""
     settings = make_settings()
     root = tmp_path / "archive"
     root.mkdir()
@@ -353,8 +357,9 @@ def test_a_run_killed_at_any_point_and_run_again_loses_and_duplicates_nothing(
     env.pop("PASSAGE_RETENTION_DAYS", None)
     argv = ["archive", "--before", "2027-01-01", "--rows-per-file", "3"]
     rng = random.Random(14)
-    assert not _kill_subprocess(argv, env, 1 + rng.randrange(2), rng), "killed after a file"
-    _invariant(root, url, everything)
+    if backend == "sqlite":
+        assert not _kill_subprocess(argv, env, 1 + rng.randrange(2), rng), "killed in time"
+        _invariant(root, url, everything)
     for _ in range(6):  # after 0 to 2 lines (files written, or leftovers handled) + 0-30 ms
         if _kill_fork(argv, env, rng.randrange(3), rng):
             break
