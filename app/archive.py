@@ -28,14 +28,14 @@ import json
 import os
 import re
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
-from sqlalchemy import ColumnElement, Connection, Engine, delete, func, or_, select, text
+from sqlalchemy import ColumnElement, Engine, delete, func, or_, select, text
 from sqlalchemy.engine import make_url
 
 from app.db import make_engine
@@ -143,12 +143,11 @@ def open_database(url: str) -> Engine:
 
 @dataclass(frozen=True)
 class ArchiveFile:
-    """A verified archive file: its passages' seqs and ids (seq order) and checksum."""
+    """A verified archive file: its passages' seqs (ascending) and checksum."""
 
     path: Path
     bridge_id: str
     seqs: list[int]
-    ids: list[str]
     sha256: str
 
 
@@ -162,7 +161,6 @@ class Summary:
     completed_passages: int = 0
     temporary_removed: int = 0
     kept: int = 0
-    lines: list[str] = field(default_factory=list)
 
 
 def read_verified(path: Path) -> ArchiveFile:
@@ -199,8 +197,7 @@ def read_verified(path: Path) -> ArchiveFile:
     if problems:
         raise ArchiveError(f"{path}: fails verification ({'; '.join(problems)}); its passages "
                            "stay in the database (move the file away and run again)")
-    return ArchiveFile(path, meta["bridgesafe.bridge_id"], seqs,
-                       table.column("id").to_pylist(), meta["bridgesafe.sha256"])
+    return ArchiveFile(path, meta["bridgesafe.bridge_id"], seqs, meta["bridgesafe.sha256"])
 
 
 class Archive:
@@ -215,29 +212,24 @@ class Archive:
         self.cutoff = cutoff.astimezone(UTC)
         with engine.connect() as conn:
             self.bridges = list(conn.scalars(select(BridgeRow.id).order_by(BridgeRow.id)))
-            self._guards = {b: self._guards_of(conn, b) for b in self.bridges}
-
-    def _guards_of(self, conn: Connection, bridge_id: str) -> list[ColumnElement[bool]]:
-        """Conditions that keep a bridge's passages the database still needs (docstring)."""
-        guards = []
-        if conn.dialect.name == "sqlite" and not conn.scalar(text(
+            reuses_seq = conn.dialect.name == "sqlite" and not conn.scalar(text(
                 "SELECT 1 FROM sqlite_master WHERE name = 'passages' "
-                "AND sql LIKE '%AUTOINCREMENT%'")):
-            guards.append(P.seq < select(func.max(P.seq)).scalar_subquery())
-        checkpoint = conn.scalar(select(StatePosteriorRow.last_seq).where(
-            StatePosteriorRow.bridge_id == bridge_id))
-        if checkpoint is not None:
-            guards.append(or_(P.monitored.is_(False), P.seq <= checkpoint))
-        return guards
-
-    def due(self) -> tuple[int, int]:
-        """Passages to archive, and passages older than the cutoff the guards keep."""
-        with self.engine.connect() as conn:
+                "AND sql LIKE '%AUTOINCREMENT%'"))
+            checkpoints = {b: last for b, last in conn.execute(
+                select(StatePosteriorRow.bridge_id, StatePosteriorRow.last_seq))}
+            # Conditions that keep the passages the database still needs (module docstring).
+            self._guards: dict[str, list[ColumnElement[bool]]] = {}
+            for b in self.bridges:
+                guards = [P.seq < select(func.max(P.seq)).scalar_subquery()] if reuses_seq else []
+                if b in checkpoints:
+                    guards.append(or_(P.monitored.is_(False), P.seq <= checkpoints[b]))
+                self._guards[b] = guards
             old = conn.scalar(select(func.count()).where(P.passed_at < self.cutoff)) or 0
-            due = sum(conn.scalar(select(func.count()).where(
+            #: Passages to archive when the run starts, and older ones the guards keep.
+            self.due = sum(conn.scalar(select(func.count()).where(
                 P.bridge_id == b, P.passed_at < self.cutoff, *self._guards[b])) or 0
                 for b in self.bridges)
-        return due, old - due
+            self.kept = old - self.due
 
     def run(self, dry_run: bool = False, report: Callable[[str], None] = lambda _: None,
             advance: Callable[[int], None] = lambda _: None) -> Summary:
@@ -249,20 +241,16 @@ class Archive:
         ArchiveError
             Another run holds the archive's lock, or a file fails verification.
         """
-        summary = Summary(kept=self.due()[1])
-
-        def say(line: str) -> None:
-            summary.lines.append(line)
-            report(line)
-
-        if dry_run or not self.root.exists():
-            return self._work(dry_run, summary, say, advance)
+        summary = Summary(kept=self.kept)
+        if dry_run:
+            return self._work(dry_run, summary, report, advance)
+        self.root.mkdir(parents=True, exist_ok=True)
         with (self.root / _LOCK).open("a") as lock:
             try:
                 fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError as exc:
                 raise ArchiveError(f"another archive run holds {self.root / _LOCK}") from exc
-            return self._work(dry_run, summary, say, advance)
+            return self._work(dry_run, summary, report, advance)
 
     def _work(self, dry_run: bool, summary: Summary, say: Callable[[str], None],
               advance: Callable[[int], None]) -> Summary:

@@ -109,8 +109,7 @@ def _archive(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         engine = open_database(settings.database_url)
         try:
             archive = Archive(engine, root, cutoff, rows_per_file)
-            due, _kept = archive.due()
-            with tqdm(total=due, unit="passage", file=sys.stderr,
+            with tqdm(total=archive.due, unit="passage", file=sys.stderr,
                       disable=not sys.stderr.isatty()) as bar:
                 def line(text: str) -> None:
                     bar.write(text, file=sys.stdout)
@@ -129,6 +128,9 @@ def _archive(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         done += (f"; {_count(summary.completed_passages, 'passage')} already in "
                  f"{_count(summary.completed_files, 'file')} of an interrupted run "
                  f"{'would be ' if args.dry_run else ''}deleted")
+    if summary.temporary_removed:
+        done += (f"; {_count(summary.temporary_removed, 'unfinished file')} of an interrupted "
+                 f"run {'would be ' if args.dry_run else ''}removed")
     if summary.kept:
         done += (f"; {_count(summary.kept, 'older passage')} kept (on SQLite the newest "
                  "stored one, measured ones after the learnt state's checkpoint)")
