@@ -22,6 +22,7 @@ from fastapi.testclient import TestClient
 from app.main import create_app
 from app.settings import Settings
 from tests.app.modelfactory import build_model
+from tests.app.retrainfactory import READY_MODELS_ENV
 
 ADMIN_KEY = "test-admin-key"
 ADMIN = {"X-API-Key": ADMIN_KEY}
@@ -96,6 +97,17 @@ def postgres() -> Iterator[PostgresServer]:
     yield server
     server.stop()
     shutil.rmtree(root, ignore_errors=True)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def ready_models(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    """Where the retrain workers of this session keep the models ``retrain_small`` built, so
+    a later job with the same bridge and seed copies one instead of importing simcore's
+    surrogate stack again (seconds per spawned worker)."""
+    root = tmp_path_factory.mktemp("ready-models")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv(READY_MODELS_ENV, str(root))
+        yield root
 
 
 @pytest.fixture(scope="session")

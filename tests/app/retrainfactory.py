@@ -4,7 +4,9 @@ Every target has the signature of ``simcore.pipeline.retrain`` (the keyword argu
 service passes) and runs in the spawned worker process, so simcore is imported lazily.
 
 - :func:`retrain_small` builds a small real model (``tests.app.modelfactory.build_model``)
-  whose card records a passed gate, in about a second;
+  whose card records a passed gate, in about a second (after importing simcore's surrogate
+  stack, seconds more); within one test session a worker copies the model an earlier worker
+  built for the same bridge and seed instead (:data:`READY_MODELS_ENV`);
 - :func:`retrain_slow` does the same after about 3 s of reported progress;
 - :func:`retrain_failing` raises a plain ``RuntimeError``;
 - :func:`retrain_corrupt` writes a card whose sha256 does not match its ONNX file;
@@ -25,10 +27,13 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
+import tempfile
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -49,7 +54,32 @@ CHEAP_BASE: dict[str, Any] = {
     "train": {"model": "moving_force", "n_cars": 2},
     "solver": {"dt_s": 2e-3, "n_modes": 4},
 }
+#: Environment variable naming a directory of models built by :func:`retrain_small`
+#: (``<bridge_id>/<seed>/``), set for the test session (``tests/app/conftest.py``) and
+#: inherited by the spawned workers.
+READY_MODELS_ENV = "BRIDGESAFE_TEST_READY_MODELS"
 Progress = Callable[[float, str], None] | None
+
+
+def _install(source: Path, models_dir: Path, bridge_id: str, version: str) -> Path:
+    """Copy the model at ``source`` to ``models_dir/bridge_id/version`` atomically, its card's
+    ``version`` and ``created_at`` set (the ONNX file and every other card field are the ones
+    simcore exported for this bridge and seed)."""
+    parent = Path(models_dir) / bridge_id
+    parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{version}.", dir=parent))
+    try:
+        staging.chmod(0o755)
+        shutil.copy2(source / "model.onnx", staging / "model.onnx")
+        card = json.loads((source / "card.json").read_text(encoding="utf-8"))
+        card["version"] = version
+        card["created_at"] = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+        (staging / "card.json").write_text(json.dumps(card, indent=2) + "\n", encoding="utf-8")
+        os.rename(staging, parent / version)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return parent / version
 
 
 def retrain_small(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: int, seed: int,
@@ -58,7 +88,17 @@ def retrain_small(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: 
     """A small real model with a passed gate, written as ``bridge_id/version``."""
     if progress is not None:
         progress(0.1, f"campaign of {n_samples} samples")
-    out = build_model(models_dir, bridge_id, version, n_outputs=6, seed=seed)
+    ready_root = os.environ.get(READY_MODELS_ENV)
+    ready = Path(ready_root) / bridge_id / str(seed) if ready_root else None
+    if ready is not None and ready.is_dir():
+        out = _install(ready, models_dir, bridge_id, version)
+    else:
+        out = build_model(models_dir, bridge_id, version, n_outputs=6, seed=seed)
+        if ready is not None:
+            try:
+                _install(out, ready.parent.parent, bridge_id, ready.name)
+            except OSError:  # a worker that built the same model at the same time won
+                pass
     if progress is not None:
         progress(1.0, "exported")
     return out
