@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from simcore.cli import main as simcore_main
+from simcore.cli_pipeline import main as cli_main
 from simcore.montecarlo import CampaignMismatchError, PlanSpec, read_dataset, run_campaign
 from simcore.montecarlo.dataset import DatasetWriter, completed_ids
 
@@ -73,7 +75,9 @@ def _lines(path: Path) -> int:
     return path.read_bytes().count(b"\n") if path.exists() else 0
 
 
-def test_killed_and_resumed_equals_uninterrupted(tmp_path, cheap_base) -> None:
+def test_killed_and_resumed_equals_uninterrupted(tmp_path, cheap_base, capsys) -> None:
+    """``generate`` killed with SIGKILL (a real process), then rerun: the resume (the CLI's
+    ``main`` in this process) adds only the missing rows, byte for byte the whole campaign."""
     config = tmp_path / "base.json"
     config.write_text(json.dumps({**cheap_base, "solver": {"dt_s": 1e-3, "n_modes": 4}}))
     args = ["--plan", "table3", "--n-samples", "40", "--seed", "5", "--config", str(config)]
@@ -95,16 +99,11 @@ def test_killed_and_resumed_equals_uninterrupted(tmp_path, cheap_base) -> None:
     proc.wait()
     n_before = len(completed_ids(killed))
     assert 5 <= n_before < 40, f"the kill must land mid-campaign, {n_before} rows were done"
-    resumed = subprocess.run(
-        [*command, "--out", str(killed), "--workers", "2"],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert resumed.returncode == 0, resumed.stderr
-    summary = json.loads(resumed.stdout)
+    status = cli_main(["generate", *args, "--no-progress", "--out", str(killed),
+                       "--workers", "2"])
+    out, err = capsys.readouterr()
+    assert status == 0, err
+    summary = json.loads(out)
     assert summary["n_evaluated"] == 40 - n_before, "the rerun completes only missing samples"
     whole = run_campaign(
         PlanSpec("table3", 40, 5),
@@ -133,29 +132,13 @@ def test_dask_local_cluster_gives_the_same_dataset(tmp_path, cheap_base) -> None
     assert remote.sha256 == local.sha256, "Dask and local runs must give the same dataset"
 
 
-def test_cli_generate_bad_envelope_is_one_line_exit_2(tmp_path) -> None:
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "simcore",
-            "generate",
-            "--plan",
-            "envelope",
-            "--n-samples",
-            "3",
-            "--out",
-            str(tmp_path / "x.csv"),
-            "--envelope",
-            "speed_kmh=fast",
-        ],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert proc.returncode == 2, "a user error exits with status 2"
-    assert proc.stderr.count("\n") == 1 and "NAME=MIN:MAX" in proc.stderr, proc.stderr
+def test_cli_generate_bad_envelope_is_one_line_exit_2(tmp_path, capsys) -> None:
+    """Through ``simcore.cli.main`` in this process (an input error needs no subprocess)."""
+    status = simcore_main(["generate", "--plan", "envelope", "--n-samples", "3",
+                           "--out", str(tmp_path / "x.csv"), "--envelope", "speed_kmh=fast"])
+    assert status == 2, "a user error exits with status 2"
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "NAME=MIN:MAX" in err, err
 
 
 def test_lift_off_is_flagged_counted_and_kept_for_training(tmp_path) -> None:
