@@ -1,4 +1,5 @@
-"""The CLI: JSON on stdout (through ``python -m simcore``), bad configs exit 2 naming the key."""
+"""The CLI: JSON on stdout (``python -m simcore`` once, ``main`` in this process otherwise), bad
+configs exit 2 naming the key."""
 
 import json
 import subprocess
@@ -20,7 +21,9 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
 
 
 def run_main(capsys, *args: str) -> subprocess.CompletedProcess:
-    """``main(args)`` in this process (a subprocess adds nothing for input errors)."""
+    """``main(args)`` in this process: the same parser and commands as ``python -m simcore``
+    (run as a module by :func:`test_modes_prints_frequencies`) without its seconds of
+    start-up."""
     status = main(list(args))
     out, err = capsys.readouterr()
     return subprocess.CompletedProcess(args, status, out, err)
@@ -40,11 +43,11 @@ def test_modes_prints_frequencies(tmp_path):
     assert set(freqs) == {"vertical", "lateral", "torsional"}, "grouped by kind"
 
 
-def test_passage_json_histories_and_plot(tmp_path):
+def test_passage_json_histories_and_plot(capsys, tmp_path):
     cfg = {"train": {"model": "moving_force"}}
     npz, png = tmp_path / "h.npz", tmp_path / "p.png"
-    proc = run_cli("passage", write(tmp_path, cfg), "--save-histories", str(npz),
-                   "--plot", str(png))
+    proc = run_main(capsys, "passage", write(tmp_path, cfg), "--save-histories", str(npz),
+                    "--plot", str(png))
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     ref = run_passage(PassageConfig.model_validate(cfg)).summary()
@@ -59,11 +62,10 @@ def test_passage_json_histories_and_plot(tmp_path):
     assert png.stat().st_size > 1000, "plot written"
 
 
-def test_iterative_plot_draws_every_run(tmp_path):
+def test_iterative_plot_draws_every_run(capsys, tmp_path):
     png = tmp_path / "it.png"
     cfg = {**json.loads(json.dumps(VBI_2D)), "solver": {"tolerance": 1e-4}}
-    proc = run_cli("passage", write(tmp_path, cfg),
-                   "--plot", str(png))
+    proc = run_main(capsys, "passage", write(tmp_path, cfg), "--plot", str(png))
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["iterations"] >= 2, "iterative solver ran several times"
     assert png.exists(), "plot written"
