@@ -8,6 +8,7 @@ a faster column read); everything else comes from ``app.services`` and the
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta
 from typing import Any
@@ -141,6 +142,8 @@ class BridgeView:
     model: ModelOut | None = None
     state: Section = field(default_factory=Section)
     alerts: list[AlertOut] = field(default_factory=list)
+    #: Seconds spent reading the passages (the page's ``Server-Timing``).
+    read_s: float = 0.0
 
 
 def bridge_view(session: Session, rt: Runtime, bridge_id: str, range_: str) -> BridgeView:
@@ -155,12 +158,15 @@ def bridge_view(session: Session, rt: Runtime, bridge_id: str, range_: str) -> B
     bridge = rt.bridge(bridge_id)
     hours = RANGES[range_]
     since = utcnow() - timedelta(hours=hours) if hours is not None else None
+    start = time.perf_counter()
     passages, truncated = read_passages(session, bridge_id, MAX_PLOTTED, since=since)
+    read_s = time.perf_counter() - start
     passages = sorted(passages, key=passed_at)
     return BridgeView(bridge=bridge, range=range_, passages=passages, truncated=truncated,
                       model=active_model(session, rt, bridge),
                       state=learnt_state(session, rt, bridge_id),
-                      alerts=monitoring_service.alerts(session, rt, bridge_id, None))
+                      alerts=monitoring_service.alerts(session, rt, bridge_id, None),
+                      read_s=read_s)
 
 
 def criteria(passages: list[dict[str, Any]]) -> list[str]:

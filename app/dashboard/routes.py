@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import time
 from collections.abc import Callable, Coroutine
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -188,11 +189,15 @@ def fleet_page(request: Request, session: SessionDep, rt: RuntimeDep, _: ReaderD
 def bridge_page(request: Request, bridge_id: BridgeId, session: SessionDep, rt: RuntimeDep,
                 _: ReaderDep, range: RangeName = "all") -> HTMLResponse:
     """A bridge: utilisation over time, measured against predicted, drift, learnt
-    stiffness, the model card; reliability is loaded by the page from the fragment route."""
+    stiffness, the model card; reliability is loaded by the page from the fragment route.
+
+    ``Server-Timing`` gives the milliseconds spent reading the passages and building the page.
+    """
+    start = time.perf_counter()
     view = data.bridge_view(session, rt, bridge_id, range)
     warning = rt.settings.warning_utilisation
     state = view.state.value
-    return templates.TemplateResponse(request, "bridge.html", {
+    response = templates.TemplateResponse(request, "bridge.html", {
         "base": _base(request), "page": "bridge", "view": view, "ranges": list(data.RANGES),
         "max_plotted": data.MAX_PLOTTED, "warning": warning,
         "utilisation": charts.utilisation_over_time(view.passages, warning),
@@ -204,6 +209,9 @@ def bridge_page(request: Request, bridge_id: BridgeId, session: SessionDep, rt: 
         "last": view.passages[-1] if view.passages else None,
         "reliability_request": _reliability_request(rt, bridge_id).model_dump_json(),
     })
+    response.headers["Server-Timing"] = (f"passages;dur={view.read_s * 1e3:.1f}, "
+                                         f"page;dur={(time.perf_counter() - start) * 1e3:.1f}")
+    return response
 
 
 def _reliability_request(rt: Runtime, bridge_id: str) -> ReliabilityIn:

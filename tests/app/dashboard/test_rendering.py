@@ -37,6 +37,9 @@ def test_the_reliability_query_stays_within_the_sample_cap(
     request = json.loads(match[1].replace("&#34;", '"'))
     assert request["max_evaluations"] == 50_000
     assert request["passages_per_year"] == 36_500 and request["years"] == 1
+    passages, whole = page.headers["server-timing"].split(", ")
+    assert passages.startswith("passages;dur=") and whole.startswith("page;dur=")
+    assert 0 <= float(passages.split("=")[1]) <= float(whole.split("=")[1])
 
 
 def test_charts_carry_the_values_they_draw() -> None:
