@@ -280,7 +280,7 @@ class Archive:
                         size = ""
                     else:
                         self._write(path, rows, texts, bridge_id, f"{start:%Y-%m}")
-                        self._delete(read_verified(path))
+                        self._delete(read_verified(path), content_sha256(seqs, texts))
                         size = f", {path.stat().st_size / 1e3:.1f} kB"
                     summary.files += 1
                     summary.passages += len(rows)
@@ -356,8 +356,8 @@ class Archive:
                 "bridgesafe.first_seq": str(seqs[0]), "bridgesafe.last_seq": str(seqs[-1]),
                 "bridgesafe.sha256": content_sha256(seqs, texts),
                 "bridgesafe.checksum": "sha256 of the lines '<seq> <answer>\\n' in seq order"}
-        columns: dict[str, list[Any]] = {name: [r._mapping[name] for r in rows]
-                                         for name in SCHEMA.names if name in P}
+        by_name = dict(zip(rows[0]._fields, zip(*rows, strict=True), strict=True))
+        columns: dict[str, Any] = {name: by_name[name] for name in SCHEMA.names if name in P}
         columns["governing_criterion"] = [criterion_name(c)
                                           for c in columns["governing_criterion"]]
         columns["answer"] = [t.decode() for t in texts]
@@ -376,9 +376,13 @@ class Archive:
             finally:
                 os.close(fd)
 
-    def _delete(self, f: ArchiveFile) -> None:
+    def _delete(self, f: ArchiveFile, stored: str | None = None) -> None:
         """Delete exactly the passages of the verified file ``f``, in one transaction, after
         checking that the stored rows give the file's checksum.
+
+        ``stored`` is the checksum of the rows this run read and wrote to ``f``; stored
+        passages are never updated, so the transaction then only checks that all of them are
+        still there. Without it (a file of an earlier run) the rows are read and checked.
 
         Raises
         ------
@@ -386,14 +390,20 @@ class Archive:
             The stored rows are not all there, or differ from the file.
         """
         with self.engine.begin() as conn:
-            rows = sorted((row for chunk in _batched(f.seqs)
-                           for row in conn.execute(select(passages_table).where(
-                               P.bridge_id == f.bridge_id, P.seq.in_(chunk)))),
-                          key=lambda r: r.seq)
-            stored = content_sha256([r.seq for r in rows],
-                                    [answer_json(a) for a in answers(conn, rows)])
-            if len(rows) != len(f.seqs) or stored != f.sha256:
-                raise ArchiveError(f"{f.path}: its content differs from the {len(rows)} "
+            if stored is None:
+                rows = sorted((row for chunk in _batched(f.seqs)
+                               for row in conn.execute(select(passages_table).where(
+                                   P.bridge_id == f.bridge_id, P.seq.in_(chunk)))),
+                              key=lambda r: r.seq)
+                stored = content_sha256([r.seq for r in rows],
+                                        [answer_json(a) for a in answers(conn, rows)])
+                present = len(rows)
+            else:
+                present = sum(conn.scalar(select(func.count()).where(
+                    P.bridge_id == f.bridge_id, P.seq.in_(chunk))) or 0
+                    for chunk in _batched(f.seqs))
+            if present != len(f.seqs) or stored != f.sha256:
+                raise ArchiveError(f"{f.path}: its content differs from the {present} "
                                    "stored passages of its seqs; nothing deleted")
             for chunk in _batched(f.seqs):
                 conn.execute(delete(passages_table).where(P.bridge_id == f.bridge_id,
