@@ -50,6 +50,8 @@ SECURITY_HEADERS = {
     "Referrer-Policy": "same-origin",  # a form of ours still sends its real Origin
     "Cache-Control": "no-store",
 }
+#: Seconds a browser may reuse a static asset without asking again.
+STATIC_MAX_AGE_S = 300
 #: Train passages a year behind the bridge page's one-year reliability (100 a day).
 PASSAGES_PER_YEAR = 36_500.0
 #: Active job states (polled by the page).
@@ -99,6 +101,8 @@ class DashboardRoute(APIRoute):
                                    for e in exc.errors())
                 response = _error_page(request, 422, "Invalid request", detail)
             response.headers.update(SECURITY_HEADERS)
+            if request.url.path.startswith(f"{_base(request)}/static/"):
+                response.headers["Cache-Control"] = f"public, max-age={STATIC_MAX_AGE_S}"
             return response
 
         return route

@@ -23,6 +23,10 @@ def test_unknown_bridge_passage_and_range_are_html_error_pages(client: TestClien
         assert answer.status_code == status, path
         assert answer.headers["content-type"].startswith("text/html")
         assert "default-src 'none'" in answer.headers["content-security-policy"]
+    asset = client.get("/dashboard/static/dashboard.js")
+    assert asset.headers["cache-control"] == "public, max-age=300"
+    assert asset.headers["content-type"].startswith("text/javascript")
+    assert client.get("/dashboard").headers["cache-control"] == "no-store"
     assert client.get("/dashboard/static/../main.py").status_code == 404
     assert client.get("/dashboard/static/secrets.txt").status_code == 404
 
