@@ -24,17 +24,23 @@ def free_port() -> int:
         return int(sock.getsockname()[1])
 
 
-def start_server(tmp_path: Path, models_dir: Path, port: int, database_url: str | None = None,
-                 workers: int = 1) -> subprocess.Popen[bytes]:
-    """``python -m app.cli serve`` on ``port`` (``workers`` uvicorn workers), ready; the
-    database defaults to ``tmp_path/e2e.db``."""
+def launch_server(tmp_path: Path, models_dir: Path, port: int, database_url: str | None = None,
+                  workers: int = 1) -> subprocess.Popen[bytes]:
+    """``python -m app.cli serve`` on ``port`` (``workers`` uvicorn workers), started, not yet
+    ready (:func:`wait_ready`); the database defaults to ``tmp_path/e2e.db``."""
     env = {**os.environ, "DATABASE_URL": database_url or f"sqlite:///{tmp_path / 'e2e.db'}",
            "MODELS_DIR": str(models_dir), "ADMIN_API_KEY": ADMIN_KEY}
-    proc = subprocess.Popen(
+    return subprocess.Popen(
         [sys.executable, "-m", "app.cli", "serve", "--host", "127.0.0.1", "--port", str(port),
          "--workers", str(workers)],
         cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )
+
+
+def start_server(tmp_path: Path, models_dir: Path, port: int, database_url: str | None = None,
+                 workers: int = 1) -> subprocess.Popen[bytes]:
+    """:func:`launch_server`, returning once the server is ready."""
+    proc = launch_server(tmp_path, models_dir, port, database_url, workers)
     wait_ready(proc, port)
     return proc
 

@@ -17,7 +17,7 @@ import pytest
 
 from tests.app.conftest import ADMIN, new_database_url
 from tests.app.modelfactory import build_model
-from tests.app.test_e2e_uvicorn import free_port, start_server
+from tests.app.test_e2e_uvicorn import free_port, launch_server, wait_ready
 
 #: Longest time a change made through one worker may take to be served by every worker, s.
 FOLLOW_WITHIN_S = 2.0
@@ -56,10 +56,13 @@ def test_workers_share_one_postgresql_database(
     build_model(models_dir, "paper-23m", "2", n_outputs=2, seed=5)
     url = new_database_url(request, "postgresql", tmp_path)
     ports = free_port(), free_port()
-    procs = [start_server(tmp_path, models_dir, ports[0], url, workers=2),
-             start_server(tmp_path, models_dir, ports[1], url)]
+    # started together (they take turns at the start-up lock), each then waited for
+    procs = [launch_server(tmp_path, models_dir, ports[0], url, workers=2),
+             launch_server(tmp_path, models_dir, ports[1], url)]
     bases = [f"http://127.0.0.1:{p}" for p in ports]
     try:
+        for proc, port in zip(procs, ports, strict=True):
+            wait_ready(proc, port)
         answers: list[tuple[str | None, int, str]] = []
         lock = threading.Lock()
 
