@@ -311,7 +311,9 @@ def _kill_subprocess(argv: list[str], env: dict[str, str], lines: int,
 
 def _kill_fork(argv: list[str], env: dict[str, str], lines: int, rng: random.Random) -> bool:
     """Like :func:`_kill_subprocess` for the same ``app.cli.main`` run in a process forked
-    from this one (its imports done: a run takes 0.1 s instead of seconds of imports)."""
+    from this one (its imports done: a run takes 0.1 s instead of seconds of imports); its
+    stderr goes to ``ARCHIVE_DIR/../fork-stderr.txt``."""
+    log = Path(env["ARCHIVE_DIR"]).parent / "fork-stderr.txt"
     read, write = os.pipe()
     pid = os.fork()
     if pid == 0:  # the child: the command, its stdout to the pipe; never returns
@@ -320,7 +322,7 @@ def _kill_fork(argv: list[str], env: dict[str, str], lines: int, rng: random.Ran
             os.close(read)
             os.environ.update(env)
             sys.stdout = os.fdopen(write, "w", buffering=1)
-            sys.stderr = open(os.devnull, "w")  # noqa: SIM115 - the child ends with _exit
+            sys.stderr = log.open("w")  # noqa: SIM115 - the child ends with _exit
             get_settings.cache_clear()
             code = cli.main(argv)
         finally:
@@ -335,7 +337,7 @@ def _kill_fork(argv: list[str], env: dict[str, str], lines: int, rng: random.Ran
             os.kill(pid, signal.SIGKILL)
     _, status = os.waitpid(pid, 0)
     killed = os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGKILL
-    assert killed or os.WEXITSTATUS(status) == 0, f"exit status {status}"
+    assert killed or os.WEXITSTATUS(status) == 0, f"exit status {status}: {log.read_text()}"
     return not killed
 
 
