@@ -10,7 +10,10 @@ from simcore.surrogate.gate import DEFAULT_THRESHOLDS, GateRejected
 from tests.surrogate.conftest import CHEAP_BASE
 
 
-def test_retrain_exports_a_gated_version(tmp_path) -> None:
+def test_retrain_exports_a_gated_version_and_refuses_a_worse_one(tmp_path) -> None:
+    """One retrain exports a version with a passed gate; a stricter gate on the same
+    campaigns rejects the candidate and writes nothing (one test: the second retrain resumes
+    the first one's campaigns instead of simulating 140 passages again)."""
     seen: list[float] = []
     target = pipeline.retrain(
         "b1", {"span_m": 20.0}, "table3", 100, 4, tmp_path, "2",
@@ -31,9 +34,8 @@ def test_retrain_exports_a_gated_version(tmp_path) -> None:
     with pytest.raises(ValueError, match=f">= {pipeline.MIN_RETRAIN_SAMPLES}"):
         pipeline.retrain("b1", {}, "table3", 12, 4, tmp_path, "3", workers=1)
 
-
-def test_retrain_worse_than_the_active_model_is_rejected(tmp_path) -> None:
-    """Same data, but a candidate whose validation error must beat an impossible bar."""
+    # Same data (the kept campaigns are resumed, not simulated again), but a candidate whose
+    # validation error must beat an impossible bar.
     strict = DEFAULT_THRESHOLDS.model_copy(update={"max_displacement_mean_abs_rel_error": 1e-9})
     with pytest.raises(GateRejected) as caught:
         pipeline.retrain("b1", {"span_m": 20.0}, "table3", 100, 4, tmp_path, "5", workers=1,
