@@ -13,11 +13,9 @@ interrupted at any point leaves a temporary file (removed by the next run) or a 
 whose rows are still stored: the next run then deletes those rows instead of writing them a
 second time.
 
-Two kinds of old passages stay in the database (reported as kept): on SQLite without
-AUTOINCREMENT the passage with the highest ``seq`` (SQLite hands a deleted highest rowid out
-again, which would reuse a ``seq`` that cursors and the learnt-state checkpoint refer to), and
-measured passages with a ``seq`` above their bridge's learnt-state checkpoint (the service
-replays those at start-up, app.monitoring.monitor).
+Old passages that stay in the database (reported as kept): measured passages with a ``seq``
+above their bridge's learnt-state checkpoint (the service replays those at start-up,
+app.monitoring.monitor).
 """
 
 from __future__ import annotations
@@ -35,7 +33,7 @@ from typing import Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
-from sqlalchemy import ColumnElement, Engine, delete, func, or_, select, text
+from sqlalchemy import ColumnElement, Engine, delete, func, or_, select
 from sqlalchemy.engine import make_url
 
 from app.db import make_engine
@@ -212,15 +210,12 @@ class Archive:
         self.cutoff = cutoff.astimezone(UTC)
         with engine.connect() as conn:
             self.bridges = list(conn.scalars(select(BridgeRow.id).order_by(BridgeRow.id)))
-            reuses_seq = conn.dialect.name == "sqlite" and not conn.scalar(text(
-                "SELECT 1 FROM sqlite_master WHERE name = 'passages' "
-                "AND sql LIKE '%AUTOINCREMENT%'"))
             checkpoints = {b: last for b, last in conn.execute(
                 select(StatePosteriorRow.bridge_id, StatePosteriorRow.last_seq))}
             # Conditions that keep the passages the database still needs (module docstring).
             self._guards: dict[str, list[ColumnElement[bool]]] = {}
             for b in self.bridges:
-                guards = [P.seq < select(func.max(P.seq)).scalar_subquery()] if reuses_seq else []
+                guards: list[ColumnElement[bool]] = []
                 if b in checkpoints:
                     guards.append(or_(P.monitored.is_(False), P.seq <= checkpoints[b]))
                 self._guards[b] = guards

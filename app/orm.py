@@ -178,6 +178,8 @@ passages_table = Table(
     Index("ix_passages_governing_passed", "governing_criterion", "passed_at", "seq"),
     Index("ix_passages_bridge_governing_passed", "bridge_id", "governing_criterion",
           "passed_at", "seq"),
+    # a seq is never handed out twice (SQLite would reuse a deleted highest rowid)
+    sqlite_autoincrement=True,
 )
 
 

@@ -244,7 +244,7 @@ def get(session: Session, passage_id: str) -> dict[str, Any]:
     """
     row = store.by_id(session, passage_id)
     if row is None:
-        raise NotFound(f"passage {passage_id!r} not found")
+        raise NotFound(f"passage {passage_id!r} not found (never stored, or archived)")
     return store.answers(session, [row])[0]
 
 

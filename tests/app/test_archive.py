@@ -381,22 +381,18 @@ def test_no_seq_is_handed_out_twice(
     make_settings: Callable[..., Settings], tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str], backend: str,
 ) -> None:
-    """SQLite gives a new row the highest rowid + 1: the passage stored last stays even when
-    old, so a passage stored after the archive gets a seq above every archived one."""
+    """A passage stored after the archive deleted the newest ones gets a seq above every
+    archived one (SQLite would hand out a deleted highest rowid again without AUTOINCREMENT,
+    migration 0007)."""
     settings = make_settings()
     root = tmp_path / "archive"
     with TestClient(create_app(settings)) as client:
         resp = client.post("/v1/passages/batch", json={"passages": _passages(MONTHS[:1], 4)})
         assert resp.status_code == 201, resp.text
-        last = resp.json()["passages"][-1]["id"]
         code, out, err = _archive(monkeypatch, capsys, settings, root, "--before", "2030-01-01")
         assert code == 0, err
-        if backend == "sqlite":
-            assert "archived 3 passages in 1 file " in out and "1 older passage kept" in out
-            assert _stored_ids(settings.database_url) == {last}
-        else:
-            assert "archived 4 passages in 1 file " in out and "kept" not in out
-            assert _stored_ids(settings.database_url) == set()
+        assert "archived 4 passages in 1 file " in out and "kept" not in out
+        assert _stored_ids(settings.database_url) == set()
         new = client.post("/v1/passages", json={"bridge_id": BRIDGE, "speed_kmh": 300.0})
         assert new.status_code == 201
     archived = [s for f in _files(root) for s in pq.read_table(f).column("seq").to_pylist()]
@@ -405,4 +401,4 @@ def test_no_seq_is_handed_out_twice(
         seq = conn.scalar(select(passages_table.c.seq)
                           .where(passages_table.c.id == new.json()["id"]))
     engine.dispose()
-    assert seq is not None and seq > max(archived) and (backend != "sqlite" or seq == 5)
+    assert seq is not None and seq > max(archived) and seq == 5

@@ -5,9 +5,10 @@
 - ``passages``: rebuilt with typed columns (inputs; per output the expected and characteristic
   value, utilisation and measured value; governing criterion, max utilisation, flags, model
   version), the rest of the answer packed in ``detail`` (app.passage_codec), times as integer
-  microseconds on SQLite, ``seq`` 64-bit on PostgreSQL, and an index for every listing
-  filter. Every stored answer is converted and checked to decode byte for byte; an answer of
-  an older layout is kept verbatim in its detail.
+  microseconds on SQLite, ``seq`` 64-bit on PostgreSQL and AUTOINCREMENT on SQLite (a seq is
+  never handed out twice, even after the archive deleted the newest passages), and an index
+  for every listing filter. Every stored answer is converted and checked to decode byte for
+  byte; an answer of an older layout is kept verbatim in its detail.
 - ``state_posteriors.last_seq``: 64-bit on PostgreSQL, like ``passages.seq``.
 
 Revision ID: 0007
@@ -104,7 +105,7 @@ def upgrade() -> None:
     op.create_table("passage_contexts",
                     sa.Column("id", sa.BigInteger(), primary_key=True, autoincrement=False),
                     sa.Column("body", sa.JSON(), nullable=False))
-    new = op.create_table(*_new_passages("passages_v7", sqlite))
+    new = op.create_table(*_new_passages("passages_v7", sqlite), sqlite_autoincrement=True)
     old = sa.table("passages", sa.column("seq", sa.Integer()), sa.column("answer", sa.JSON()),
                    sa.column("passed_at", sa.DateTime(timezone=True)),
                    sa.column("created_at", sa.DateTime(timezone=True)),

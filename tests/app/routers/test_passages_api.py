@@ -49,7 +49,8 @@ def test_unknown_or_malformed_passage_id(
     assert resp.status_code == status
     assert resp.headers["content-type"].startswith("application/problem+json")
     if status == 404:
-        assert resp.json()["detail"] == f"passage {passage_id!r} not found"
+        assert resp.json()["detail"] == (f"passage {passage_id!r} not found "
+                                         "(never stored, or archived)")
 
 
 @pytest.mark.parametrize("order", ["asc", "desc"])
