@@ -4,15 +4,22 @@
 (``hidden=3, variance_hidden=2, max_epochs=30``) on a few hundred synthetic passages whose
 responses grow with speed and fall with E, and writes it with simcore's exporter
 (``simcore.surrogate.artifact.write_artifact``), card schema version 2. The fit is done once per
-process and ``(n_outputs, seed)``; every further artifact is a fresh export of it.
+process and ``(n_outputs, seed)``, the export once per process and ``(bridge, n_outputs, seed,
+gate)``; every artifact is a copy of that export, its card's ``version`` and ``created_at`` set
+(:func:`install_copy`: a millisecond against 50 ms for the ONNX conversion).
 
 The retrain worker targets of the tests live in ``tests/app/retrainfactory.py``.
 """
 
 from __future__ import annotations
 
+import atexit
 import hashlib
+import json
+import os
 import shutil
+import tempfile
+from datetime import UTC, datetime
 from functools import lru_cache
 from pathlib import Path
 from typing import Literal
@@ -104,6 +111,41 @@ def _gate(kind: GateKind, trained):  # type: ignore[no-untyped-def]
     )
 
 
+def install_copy(source: Path, models_dir: Path, bridge_id: str, version: str) -> Path:
+    """Copy the model directory ``source`` to ``models_dir/bridge_id/version`` atomically, its
+    card's ``version`` and ``created_at`` set (the ONNX file and every other card field are
+    the exported ones; the card keeps simcore's layout: indent 2, trailing newline)."""
+    parent = Path(models_dir) / bridge_id
+    parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{version}.", dir=parent))
+    try:
+        staging.chmod(0o755)
+        shutil.copy2(source / "model.onnx", staging / "model.onnx")
+        card = json.loads((source / "card.json").read_text(encoding="utf-8"))
+        card["version"] = version
+        card["created_at"] = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+        (staging / "card.json").write_text(json.dumps(card, indent=2) + "\n", encoding="utf-8")
+        os.rename(staging, parent / version)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return parent / version
+
+
+@lru_cache(maxsize=16)
+def exported(bridge_id: str, n_outputs: int, seed: int, gate: GateKind) -> Path:
+    """simcore's export of the fit for ``bridge_id`` (version ``1``), once per process, in a
+    temporary directory removed at exit."""
+    from simcore.surrogate.artifact import write_artifact
+
+    root = Path(tempfile.mkdtemp(prefix="bridgesafe-test-models-"))
+    atexit.register(shutil.rmtree, root, True)
+    trained = _trained(n_outputs, seed)
+    return write_artifact(trained, root, bridge_id, "1",
+                          description="small predictive surrogate on synthetic data, for tests",
+                          gate=_gate(gate, trained))
+
+
 def build_model(models_dir: Path, bridge_id: str = "paper-23m", version: str = "1",
                 n_outputs: int = 6, seed: int = 0, gate: GateKind = "passed") -> Path:
     """Write ``models_dir/bridge_id/version/{model.onnx, card.json}``; returns the directory.
@@ -117,13 +159,8 @@ def build_model(models_dir: Path, bridge_id: str = "paper-23m", version: str = "
     gate
         The card's activation gate: ``"passed"``, ``"failed"`` or ``None`` (no gate).
     """
-    from simcore.surrogate.artifact import write_artifact
-
-    trained = _trained(n_outputs, seed)
     target = Path(models_dir) / bridge_id / version
     if target.exists():
         shutil.rmtree(target)
-    return write_artifact(trained, Path(models_dir), bridge_id, version,
-                          description="small predictive surrogate on synthetic data, for tests",
-                          gate=_gate(gate, trained))
-
+    return install_copy(exported(bridge_id, n_outputs, seed, gate), Path(models_dir), bridge_id,
+                        version)

@@ -27,17 +27,14 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
-import tempfile
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from tests.app.modelfactory import build_model
+from tests.app.modelfactory import build_model, install_copy
 
 REPO = Path(__file__).resolve().parents[2]
 #: Committed car31 campaigns of bridge paper-23m (``make paper-model``).
@@ -61,27 +58,6 @@ READY_MODELS_ENV = "BRIDGESAFE_TEST_READY_MODELS"
 Progress = Callable[[float, str], None] | None
 
 
-def _install(source: Path, models_dir: Path, bridge_id: str, version: str) -> Path:
-    """Copy the model at ``source`` to ``models_dir/bridge_id/version`` atomically, its card's
-    ``version`` and ``created_at`` set (the ONNX file and every other card field are the ones
-    simcore exported for this bridge and seed)."""
-    parent = Path(models_dir) / bridge_id
-    parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{version}.", dir=parent))
-    try:
-        staging.chmod(0o755)
-        shutil.copy2(source / "model.onnx", staging / "model.onnx")
-        card = json.loads((source / "card.json").read_text(encoding="utf-8"))
-        card["version"] = version
-        card["created_at"] = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-        (staging / "card.json").write_text(json.dumps(card, indent=2) + "\n", encoding="utf-8")
-        os.rename(staging, parent / version)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
-    return parent / version
-
-
 def retrain_small(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: int, seed: int,
                   models_dir: Path, version: str, progress: Progress = None,
                   active_model_dir: Path | None = None) -> Path:
@@ -91,12 +67,12 @@ def retrain_small(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: 
     ready_root = os.environ.get(READY_MODELS_ENV)
     ready = Path(ready_root) / bridge_id / str(seed) if ready_root else None
     if ready is not None and ready.is_dir():
-        out = _install(ready, models_dir, bridge_id, version)
+        out = install_copy(ready, models_dir, bridge_id, version)
     else:
         out = build_model(models_dir, bridge_id, version, n_outputs=6, seed=seed)
         if ready is not None:
             try:
-                _install(out, ready.parent.parent, bridge_id, ready.name)
+                install_copy(out, ready.parent.parent, bridge_id, ready.name)
             except OSError:  # a worker that built the same model at the same time won
                 pass
     if progress is not None:

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from pathlib import Path
 from typing import Any, get_args
 
 import pytest
@@ -15,7 +14,7 @@ import pytest
 from app import vocab
 from app.surrogate import CARD_SCHEMA_FILE, CARD_SCHEMA_VERSION, read_card
 from simcore.surrogate import card as simcore_card
-from tests.app.modelfactory import build_model
+from tests.app.modelfactory import exported
 
 
 def _plain(value: Any) -> Any:
@@ -31,9 +30,8 @@ def _plain(value: Any) -> Any:
 
 
 @pytest.mark.parametrize("gate", ["passed", "failed", None])
-def test_card_written_by_simcore_is_read_back_identically(tmp_path: Path, gate: str | None
-                                                          ) -> None:
-    path = build_model(tmp_path, "paper-23m", "3", gate=gate)  # simcore's write_artifact
+def test_card_written_by_simcore_is_read_back_identically(gate: str | None) -> None:
+    path = exported("paper-23m", 6, 0, gate)  # as simcore's write_artifact wrote it
     text = (path / "card.json").read_text(encoding="utf-8")
     written = simcore_card.ModelCard.model_validate_json(text)
     parsed = read_card(path)
