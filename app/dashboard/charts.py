@@ -23,7 +23,7 @@ from app.dashboard.svg import (
 )
 from app.schemas.exceedance import ExceedanceOut
 from app.schemas.models import ModelOut
-from app.schemas.monitoring import StateOut
+from app.schemas.monitoring import ParameterEstimate, StateOut
 from app.schemas.reliability import ReliabilityOut, SpeedLimitsOut
 
 
@@ -94,9 +94,10 @@ def drift(state: StateOut) -> Markup | None:
                                    VERDICT_COLOURS["fail"])])
 
 
-def stiffness(state: StateOut) -> Markup:
+def stiffness(state: StateOut, history: list[tuple[int, ParameterEstimate]]) -> Markup:
     """E with its 95 % interval: the prior (the inspected state, 0 passages), each earlier
-    adoption (the adopted mean +- 1.96 std at the passage count it was learnt from) and the
+    adoption (the adopted mean +- 1.96 std at the passage count it was learnt from), the
+    estimate from the first n stored passages of this epoch (unlabelled points) and the
     current estimate at ``n_passages``."""
     e = state.elastic_modulus_pa
     points = [(0.0, e.prior_mean, e.prior_mean - 1.96 * e.prior_std,
@@ -105,6 +106,8 @@ def stiffness(state: StateOut) -> Markup:
         mean, std = a.adopted.elastic_modulus_pa, a.adopted.elastic_modulus_std_pa
         points.append((float(a.n_passages), mean, mean - 1.96 * std, mean + 1.96 * std,
                        f"adopted {a.adopted_at:%Y-%m-%d}"))
+    points += [(float(n), h.mean, h.ci95[0], h.ci95[1], "") for n, h in history
+               if n < state.n_passages]
     points.append((float(state.n_passages), e.mean, e.ci95[0], e.ci95[1], "now"))
     gpa = 1e-9
     return interval_chart(

@@ -20,7 +20,7 @@ from app.orm import utcnow
 from app.runtime import Runtime
 from app.schemas.bridges import BridgeOut
 from app.schemas.models import ModelOut
-from app.schemas.monitoring import AlertOut, StateOut
+from app.schemas.monitoring import AlertOut, ParameterEstimate, StateOut
 from app.services import models as model_service
 from app.services import monitoring as monitoring_service
 from app.services import passages as passage_service
@@ -131,6 +131,15 @@ def learnt_state(session: Session, rt: Runtime, bridge_id: str) -> Section:
     return Section(value)
 
 
+def state_history(rt: Runtime, bridge_id: str) -> list[tuple[int, ParameterEstimate]]:
+    """E learnt from the first n measured passages of the epoch, for a dozen n (empty where
+    no state is learnt)."""
+    try:
+        return monitoring_service.state_history(rt, bridge_id)
+    except DomainError:
+        return []
+
+
 @dataclass
 class BridgeView:
     """Everything of the bridge page but the reliability (fetched apart, it takes seconds)."""
@@ -141,6 +150,8 @@ class BridgeView:
     truncated: bool = False
     model: ModelOut | None = None
     state: Section = field(default_factory=Section)
+    #: (passages, E estimate) as the learnt state narrowed (app.services.monitoring).
+    history: list[tuple[int, ParameterEstimate]] = field(default_factory=list)
     alerts: list[AlertOut] = field(default_factory=list)
     #: Seconds spent reading the passages (the page's ``Server-Timing``).
     read_s: float = 0.0
@@ -165,6 +176,7 @@ def bridge_view(session: Session, rt: Runtime, bridge_id: str, range_: str) -> B
     return BridgeView(bridge=bridge, range=range_, passages=passages, truncated=truncated,
                       model=active_model(session, rt, bridge),
                       state=learnt_state(session, rt, bridge_id),
+                      history=state_history(rt, bridge_id),
                       alerts=monitoring_service.alerts(session, rt, bridge_id, None),
                       read_s=read_s)
 

@@ -207,7 +207,7 @@ def bridge_page(request: Request, bridge_id: BridgeId, session: SessionDep, rt: 
         "utilisation": charts.utilisation_over_time(view.passages, warning),
         "measured": charts.measured_vs_predicted(view.passages),
         "drift": charts.drift(state) if state is not None else None,
-        "stiffness": charts.stiffness(state) if state is not None else None,
+        "stiffness": charts.stiffness(state, view.history) if state is not None else None,
         "metrics": data.output_metrics(view.model) if view.model else {},
         "open_alerts": [a for a in view.alerts if a.status == "open"],
         "last": view.passages[-1] if view.passages else None,

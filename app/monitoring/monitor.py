@@ -28,7 +28,7 @@ from datetime import datetime
 from typing import Any
 
 import numpy as np
-from sqlalchemy import Connection, Engine, bindparam, func, insert, select, update
+from sqlalchemy import ColumnElement, Connection, Engine, bindparam, func, insert, select, update
 from sqlalchemy.dialects.postgresql import insert as postgresql_insert
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 
@@ -345,10 +345,17 @@ class Monitor:
     def _stored_after(self, bridge_id: str, seq: int, model: Surrogate,
                       noise: Mapping[str, SensorNoise]
                       ) -> list[tuple[MonitoredPassage, datetime]]:
+        return self.stored_passages(bridge_id, model, noise, passages_table.c.seq > seq)
+
+    def stored_passages(self, bridge_id: str, model: Surrogate,
+                        noise: Mapping[str, SensorNoise], *where: ColumnElement[bool]
+                        ) -> list[tuple[MonitoredPassage, datetime]]:
+        """The bridge's stored monitored passages under ``model`` matching ``where``, in
+        storage order, with the time each was stored."""
         p = passages_table.c
         stmt = (select(passages_table)
-                .where(p.bridge_id == bridge_id, p.seq > seq, p.monitored,
-                       p.model_version == model.version)
+                .where(p.bridge_id == bridge_id, p.monitored,
+                       p.model_version == model.version, *where)
                 .order_by(p.seq))
         out = []
         with self.engine.connect() as conn:

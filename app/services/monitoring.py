@@ -12,7 +12,8 @@ from app.audit import audit
 from app.errors import Conflict, InvalidInput, NotFound
 from app.monitoring import posterior
 from app.monitoring.monitor import Epoch, Likelihood
-from app.orm import AlertRow, BridgeRow, StateAdoptionRow, utcnow
+from app.monitoring.posterior import StateGrid
+from app.orm import AlertRow, BridgeRow, StateAdoptionRow, passages_table, utcnow
 from app.revision import bump
 from app.runtime import Runtime
 from app.schemas.bridges import BridgeOut, state_std_error
@@ -26,6 +27,7 @@ from app.schemas.monitoring import (
     StateValues,
 )
 from app.services.bridges import to_out
+from app.surrogate import Surrogate
 
 
 def _state_values(bridge: BridgeRow) -> StateValues:
@@ -40,31 +42,42 @@ def _state_values(bridge: BridgeRow) -> StateValues:
 def _estimates(rt: Runtime, bridge: BridgeOut) -> tuple[dict[str, ParameterEstimate], Epoch]:
     """Posterior and prior summaries of E and damping, and a copy of the bridge's epoch."""
     model = rt.models.get(bridge.id)
+    grid = _grid(rt, bridge, model)
+    # a bridge whose model was activated after start-up has no epoch before its first passage
+    epoch = rt.monitor.epoch(bridge.id) or Epoch(Likelihood(bridge.id, model.version),
+                                                 started_at=bridge.updated_at)
+    return _estimates_of(bridge, model, grid, epoch.likelihood), epoch
+
+
+def _grid(rt: Runtime, bridge: BridgeOut, model: Surrogate) -> StateGrid:
     grid = rt.monitor.grid(model)
     if grid is None:
         raise Conflict(f"bridge {bridge.id!r}: model {model.model_id} does not take E and "
                        "damping as features, so no state can be learnt")
-    # a bridge whose model was activated after start-up has no epoch before its first passage
-    epoch = rt.monitor.epoch(bridge.id) or Epoch(Likelihood(bridge.id, model.version),
-                                                 started_at=bridge.updated_at)
+    return grid
+
+
+def _estimates_of(bridge: BridgeOut, model: Surrogate, grid: StateGrid, likelihood: Likelihood
+                  ) -> dict[str, ParameterEstimate]:
+    """Posterior and prior summaries of E and damping from the likelihood sums of passages."""
     means = (bridge.elastic_modulus_pa, bridge.damping_ratio)
     stds = (bridge.elastic_modulus_std_pa, bridge.damping_ratio_std)
     prior = posterior.log_prior(grid, means, stds)
     log_post = prior.copy()
-    for sums in epoch.likelihood.sums.values():
+    for sums in likelihood.sums.values():
         log_post += sums[0]
     weights, prior_weights = posterior.normalised(log_post), posterior.normalised(prior)
     axes = (("elastic_modulus_pa", 1, grid.elastic_modulus_pa),
             ("damping_ratio", 0, grid.damping_ratio))
     stat = {name: posterior.marginal(weights.sum(axis=axis), nodes)
             for name, axis, nodes in axes}
-    n = epoch.likelihood.n_passages
+    n = likelihood.n_passages
     floor = np.zeros((2, 2))
     if n:
         at = tuple(int(np.argmin(np.abs(nodes - stat[name].mean))) for name, _, nodes in axes)
         floor = posterior.systematic_covariance(
-            {o: sums[1] / n for o, sums in epoch.likelihood.sums.items()},
-            {o: model.card.output(o).surrogate_log_std for o in epoch.likelihood.sums},
+            {o: sums[1] / n for o, sums in likelihood.sums.items()},
+            {o: model.card.output(o).surrogate_log_std for o in likelihood.sums},
             grid, (at[0], at[1]), (stds[0] / means[0], stds[1] / means[1]))
     estimates = {}
     for j, (name, axis, nodes) in enumerate(axes):
@@ -77,7 +90,41 @@ def _estimates(rt: Runtime, bridge: BridgeOut) -> tuple[dict[str, ParameterEstim
             model_error_std=model_error, prior_mean=pri.mean, prior_std=pri.std,
             identified=post.std < posterior.IDENTIFIED_STD_RATIO * pri.std,
             at_domain_boundary=post.at_domain_boundary)
-    return estimates, epoch
+    return estimates
+
+
+def state_history(rt: Runtime, bridge_id: str, points: int = 12
+                  ) -> list[tuple[int, ParameterEstimate]]:
+    """E learnt from the first n stored measured passages of the current epoch, for about
+    ``points`` values of n up to all of them: how the estimate narrowed as passages came in.
+
+    Recomputed from the stored passages (as the start-up replay does); passages archived
+    since the epoch began are missing from it.
+
+    Raises
+    ------
+    NotFound
+        Unknown bridge.
+    Conflict
+        No active model, or one without E and damping features.
+    """
+    bridge = rt.bridge(bridge_id)
+    model = rt.models.get(bridge_id)
+    grid = _grid(rt, bridge, model)
+    epoch = rt.monitor.epoch(bridge_id)
+    if epoch is None:
+        return []
+    stored = rt.monitor.stored_passages(
+        bridge_id, model, bridge.sensor_noise,
+        passages_table.c.created_at >= epoch.started_at)
+    step = max(1, -(-len(stored) // points))
+    total = Likelihood(bridge_id, model.version)
+    out = []
+    for start in range(0, len(stored), step):
+        total.merge(rt.monitor.likelihood(model, [p for p, _ in stored[start:start + step]]))
+        out.append((total.n_passages,
+                    _estimates_of(bridge, model, grid, total)["elastic_modulus_pa"]))
+    return out
 
 
 def state(session: Session, rt: Runtime, bridge_id: str) -> StateOut:

@@ -110,6 +110,10 @@ def _check_passage_charts(seeded: Seeded, page: Any) -> None:
                                 "e => Object.assign({}, e.dataset)")
     assert float(now["mean"]) == state["elastic_modulus_pa"]["mean"] * 1e-9
     assert float(now["x"]) == state["n_passages"] == N_SEEDED // 2
+    learnt = page.eval_on_selector_all('svg[data-chart="stiffness"] g.estimate[data-label=""]',
+                                       "es => es.map(e => Number(e.dataset.x))")
+    assert len(learnt) >= 5 and learnt == sorted(learnt) and learnt[-1] < float(now["x"]), (
+        "the estimate from the first n passages, as the state narrowed")
 
 
 def _check_reliability(page: Any, reliability: dict[str, Any], speeds: dict[str, Any]) -> None:

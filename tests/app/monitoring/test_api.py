@@ -263,3 +263,22 @@ def test_a_measured_output_the_model_does_not_predict_is_422(
         ok = {**body, "measured": {"max_midspan_displacement_m": 0.001}}
         assert c.post("/v1/passages", json=ok).json()["monitored"]
         assert c.get(f"{BRIDGE}/state").json()["n_passages"] == 1
+
+
+def test_the_state_history_ends_at_the_learnt_state_and_narrows(client: TestClient) -> None:
+    """The dashboard's stiffness curve: E re-learnt from the first n stored passages; with all
+    of them it equals the state the service accumulated passage by passage (sums in another
+    order: 1e-9 relative), and its statistical part shrinks about as 1/sqrt(n) (from 10 to 120
+    passages: sqrt(1/12) = 0.29; bound 0.6) while the model-error floor stays."""
+    from app.services.monitoring import state_history
+
+    passages, meta = stream("e090-n200-seed402")
+    post_all(client, passages[:120])
+    state = client.get(f"{BRIDGE}/state").json()["elastic_modulus_pa"]
+    history = state_history(client.app.state.runtime, "paper-23m")  # type: ignore[attr-defined]
+    counts = [n for n, _ in history]
+    assert counts == sorted(set(counts)) and counts[-1] == 120 and len(counts) >= 10
+    last = history[-1][1]
+    assert last.mean == pytest.approx(state["mean"], rel=1e-9)
+    assert list(last.ci95) == pytest.approx(state["ci95"], rel=1e-9)
+    assert last.statistical_std < 0.6 * history[0][1].statistical_std
