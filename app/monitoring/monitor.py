@@ -345,13 +345,14 @@ class Monitor:
     def _stored_after(self, bridge_id: str, seq: int, model: Surrogate,
                       noise: Mapping[str, SensorNoise]
                       ) -> list[tuple[MonitoredPassage, datetime]]:
-        return self.stored_passages(bridge_id, model, noise, passages_table.c.seq > seq)
+        return [(p, t) for _, p, t in self.stored_passages(
+            bridge_id, model, noise, passages_table.c.seq > seq)]
 
     def stored_passages(self, bridge_id: str, model: Surrogate,
                         noise: Mapping[str, SensorNoise], *where: ColumnElement[bool]
-                        ) -> list[tuple[MonitoredPassage, datetime]]:
+                        ) -> list[tuple[int, MonitoredPassage, datetime]]:
         """The bridge's stored monitored passages under ``model`` matching ``where``, in
-        storage order, with the time each was stored."""
+        storage order: ``(seq, passage, time stored)``."""
         p = passages_table.c
         stmt = (select(passages_table)
                 .where(p.bridge_id == bridge_id, p.monitored,
@@ -363,7 +364,8 @@ class Monitor:
             for row, answer in zip(rows, answers(conn, rows), strict=True):
                 measured = {r["name"]: r["measured"] for r in answer["responses"]
                             if r.get("measured") is not None}
-                out.append((MonitoredPassage(answer["inputs"], measured, noise), row.created_at))
+                out.append((row.seq, MonitoredPassage(answer["inputs"], measured, noise),
+                            row.created_at))
         return out
 
     # --- reads -------------------------------------------------------------------------

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import threading
 import uuid
+from dataclasses import dataclass, field
+from weakref import WeakKeyDictionary
 
 import numpy as np
 from sqlalchemy import func, select
@@ -11,7 +14,7 @@ from sqlalchemy.orm import Session
 from app.audit import audit
 from app.errors import Conflict, InvalidInput, NotFound
 from app.monitoring import posterior
-from app.monitoring.monitor import Epoch, Likelihood
+from app.monitoring.monitor import Epoch, Likelihood, Monitor
 from app.monitoring.posterior import StateGrid
 from app.orm import AlertRow, BridgeRow, StateAdoptionRow, passages_table, utcnow
 from app.revision import bump
@@ -93,13 +96,38 @@ def _estimates_of(bridge: BridgeOut, model: Surrogate, grid: StateGrid, likeliho
     return estimates
 
 
-def state_history(rt: Runtime, bridge_id: str, points: int = 12
-                  ) -> list[tuple[int, ParameterEstimate]]:
-    """E learnt from the first n stored measured passages of the current epoch, for about
-    ``points`` values of n up to all of them: how the estimate narrowed as passages came in.
+@dataclass
+class _History:
+    """E learnt from the first n passages of an epoch at n = 1, 2, 5, 10, 20, 50, ...; kept
+    per process and extended with the passages stored since (``last_seq``)."""
 
-    Recomputed from the stored passages (as the start-up replay does); passages archived
-    since the epoch began are missing from it.
+    key: tuple[object, ...]
+    total: Likelihood
+    last_seq: int = 0
+    points: list[tuple[int, ParameterEstimate]] = field(default_factory=list)
+
+
+#: Per runtime (its monitor) and bridge.
+_histories: WeakKeyDictionary[Monitor, dict[str, _History]] = WeakKeyDictionary()
+_histories_lock = threading.Lock()
+
+
+def _next_mark(n: int) -> int:
+    """The smallest of 1, 2, 5, 10, 20, 50, ... above ``n``."""
+    decade = 1
+    while True:
+        for m in (1, 2, 5):
+            if m * decade > n:
+                return m * decade
+        decade *= 10
+
+
+def state_history(rt: Runtime, bridge_id: str) -> list[tuple[int, ParameterEstimate]]:
+    """E learnt from the first n stored measured passages of the current epoch, at n = 1, 2,
+    5, 10, 20, 50, ... and at all of them: how the estimate narrowed as passages came in.
+
+    Recomputed from the stored passages as the start-up replay does, once per process and
+    then only for the passages stored since; passages archived before that are missing.
 
     Raises
     ------
@@ -114,16 +142,31 @@ def state_history(rt: Runtime, bridge_id: str, points: int = 12
     epoch = rt.monitor.epoch(bridge_id)
     if epoch is None:
         return []
-    stored = rt.monitor.stored_passages(
-        bridge_id, model, bridge.sensor_noise,
-        passages_table.c.created_at >= epoch.started_at)
-    step = max(1, -(-len(stored) // points))
-    total = Likelihood(bridge_id, model.version)
-    out = []
-    for start in range(0, len(stored), step):
-        total.merge(rt.monitor.likelihood(model, [p for p, _ in stored[start:start + step]]))
-        out.append((total.n_passages,
-                    _estimates_of(bridge, model, grid, total)["elastic_modulus_pa"]))
+    key = (model.version, epoch.started_at, bridge.updated_at)
+    with _histories_lock:
+        mine = _histories.setdefault(rt.monitor, {})
+        history = mine.get(bridge_id)
+        if history is None or history.key != key:
+            history = mine[bridge_id] = _History(key, Likelihood(bridge_id, model.version))
+        p = passages_table.c
+        new = rt.monitor.stored_passages(bridge_id, model, bridge.sensor_noise,
+                                         p.created_at >= epoch.started_at,
+                                         p.seq > history.last_seq)
+        total, start = history.total, 0
+        while start < len(new):
+            mark = _next_mark(total.n_passages)
+            chunk = new[start:start + mark - total.n_passages]
+            total.merge(rt.monitor.likelihood(model, [passage for _, passage, _ in chunk]))
+            start += len(chunk)
+            if total.n_passages == mark:
+                history.points.append(
+                    (mark, _estimates_of(bridge, model, grid, total)["elastic_modulus_pa"]))
+        if new:
+            history.last_seq = new[-1][0]
+        out = list(history.points)
+        if total.n_passages and (not out or out[-1][0] != total.n_passages):
+            out.append((total.n_passages,
+                        _estimates_of(bridge, model, grid, total)["elastic_modulus_pa"]))
     return out
 
 

@@ -269,16 +269,22 @@ def test_the_state_history_ends_at_the_learnt_state_and_narrows(client: TestClie
     """The dashboard's stiffness curve: E re-learnt from the first n stored passages; with all
     of them it equals the state the service accumulated passage by passage (sums in another
     order: 1e-9 relative), and its statistical part shrinks about as 1/sqrt(n) (from 10 to 120
-    passages: sqrt(1/12) = 0.29; bound 0.6) while the model-error floor stays."""
+    passages: sqrt(1/12) = 0.29; bound 0.6) while the model-error floor stays; more passages
+    extend it."""
     from app.services.monitoring import state_history
 
     passages, meta = stream("e090-n200-seed402")
     post_all(client, passages[:120])
     state = client.get(f"{BRIDGE}/state").json()["elastic_modulus_pa"]
     history = state_history(client.app.state.runtime, "paper-23m")  # type: ignore[attr-defined]
-    counts = [n for n, _ in history]
-    assert counts == sorted(set(counts)) and counts[-1] == 120 and len(counts) >= 10
+    assert [n for n, _ in history] == [1, 2, 5, 10, 20, 50, 100, 120]
     last = history[-1][1]
     assert last.mean == pytest.approx(state["mean"], rel=1e-9)
     assert list(last.ci95) == pytest.approx(state["ci95"], rel=1e-9)
-    assert last.statistical_std < 0.6 * history[0][1].statistical_std
+    assert last.statistical_std < 0.6 * history[3][1].statistical_std
+    post_all(client, passages[120:130])  # extended with the passages stored since
+    again = state_history(client.app.state.runtime, "paper-23m")  # type: ignore[attr-defined]
+    assert [n for n, _ in again] == [1, 2, 5, 10, 20, 50, 100, 130]
+    assert again[:7] == history[:7]
+    assert again[-1][1].mean == pytest.approx(
+        client.get(f"{BRIDGE}/state").json()["elastic_modulus_pa"]["mean"], rel=1e-9)
