@@ -752,8 +752,15 @@ def report(backend: str, res: dict[str, Any], command: str) -> str:
              f"time of the size figures.", "",
              "| size | bytes | bytes per passage |", "|---|---|---|",
              f"| total ({res['size_label']}) | {_mb(s['total'])} | {s['per_row']:,.0f} |"]
+    small = 0
     for name, b in sorted(s["split"].items(), key=lambda kv: -kv[1]):
+        if b < 0.001 * s["total"]:
+            small += b
+            continue
         lines.append(f"| {name} | {_mb(b)} | {b / res['stored']:,.0f} |")
+    if small:
+        lines.append(f"| the other tables and indexes | {_mb(small)} | "
+                     f"{small / res['stored']:,.1f} |")
     lines += ["", f"Listing pages, GET /v1/passages?...&limit=100 through uvicorn (p50 and p95 "
               f"of {res['reps']} after 2 warm-up requests; target p50 <= 20 ms), and the "
               "service's parts of the same page in this process afterwards (medians of 5: "
@@ -797,11 +804,30 @@ def report(backend: str, res: dict[str, Any], command: str) -> str:
                   f"{ing['n'] / 100:.0f} s on the loaded database: p50 {ing['p50']:.2f} ms, "
                   f"p95 {ing['p95']:.2f} ms, p99 {ing['p99']:.2f} ms, {ing['errors']} errors "
                   f"({_verdict(ing['p50'] <= INGEST_TARGET_MS)}, target p50 <= 5 ms)."]
+    listed = [c for c in res["reads"]["lists"] + res["reads"]["cursors"] if "plan" in c]
+    lines += ["", "Plan of each listing's query (app.services.passages.page, first page; "
+              "SQLite EXPLAIN QUERY PLAN, PostgreSQL EXPLAIN ANALYZE without costs):", "",
+              "| filter | plan |", "|---|---|"]
+    lines += [f"| {c['label']} | {compact_plan(c['plan'])} |" for c in listed]
     if res["plans"]:
-        lines += ["", "Plans of the queries that missed their target:", ""]
+        lines += ["", "Plans of the summaries that missed their target:", ""]
         for label, text in res["plans"]:
             lines += [f"- {label}:", "", "```", text, "```", ""]
     return "\n".join(lines) + "\n"
+
+
+def compact_plan(text: str) -> str:
+    """One line of a plan: its steps joined by "; " (PostgreSQL: without costs and buffer
+    counts, with the execution time)."""
+    import re
+
+    steps = []
+    for line in text.splitlines():
+        line = re.sub(r"\s*\(cost=[^)]*\)", "", line).strip().removeprefix("->").strip()
+        if not line or line.startswith(("Buffers:", "Planning", "Sort Method")):
+            continue
+        steps.append(line)
+    return "; ".join(steps).replace("|", "\\|")
 
 
 def _load_text(load: dict[str, float]) -> str:
@@ -827,6 +853,8 @@ def _load() -> str:
 def run_backend(backend: str, url: str, db_path: Path | None, sets: list[list[Any]],
                 args: argparse.Namespace, models: Path, work: Path, rows: int) -> dict[str, Any]:
     from sqlalchemy import create_engine, text
+
+    revision = _revision()
 
     synth = Synthesis(sets, rows, args.per_day)
     synth.check()
@@ -880,8 +908,8 @@ def run_backend(backend: str, url: str, db_path: Path | None, sets: list[list[An
     dialect = "sqlite" if db_path is not None else "postgresql"
     plans = []
     for c in reads["lists"] + reads["cursors"]:
-        if c.get("limit", 100) == 100 and _pct(c["times"])[0] > LIST_TARGET_MS:
-            plans.append((c["label"], plan(url, c, dialect)))
+        if c.get("limit", 100) == 100:
+            c["plan"] = plan(url, c, dialect)
     for c in reads["summaries"]:
         if _pct(c["times"])[0] > SUMMARY_TARGET_MS:
             q = c["params"]
@@ -898,7 +926,7 @@ def run_backend(backend: str, url: str, db_path: Path | None, sets: list[list[An
             "verdicts": verdicts, "reads": reads, "ingest": ingest, "plans": plans,
             "reps": args.reps, "server": server, "load_before": load_before,
             "load_after": load_after, "speed": speed, "stored": stored,
-            "revision": _revision(), "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+            "revision": revision, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
 
 
 def main() -> int:
