@@ -29,7 +29,7 @@ from typing import Any
 
 from pydantic import TypeAdapter
 
-from app.orm import KNOWN_FEATURE_COLUMNS, response_column
+from app.orm import KNOWN_FEATURE_COLUMNS, RESPONSE_COLUMN_KINDS, response_column
 from app.schemas.common import StoredDatetime
 from app.vocab import OUTPUT_NAMES
 
@@ -51,6 +51,8 @@ _ZDICT_V1 = (
     b'carbody_mass_kg elastic_modulus_pa damping_ratio",[],[]]'
 )
 _TIME = TypeAdapter(StoredDatetime)
+#: Per output, its value, characteristic, utilisation and measured column names.
+_COLUMNS = {o: tuple(response_column(o, k) for k in RESPONSE_COLUMN_KINDS) for o in OUTPUT_NAMES}
 
 
 class CodecError(RuntimeError):
@@ -107,23 +109,19 @@ def _unpack_floats(data: bytes, n: int, characteristic: list[float]
                    ) -> tuple[list[float | None], int]:
     """Inverse of :func:`_pack_floats` from offset 1; returns the values and the end offset."""
     width = (n + 7) // 8
-    null, same = _unmask(data, 1, n), _unmask(data, 1 + width, n)
-    k = sum(1 for a, b in zip(null, same, strict=True) if not a and not b)
+    null = int.from_bytes(data[1:1 + width], "little")
+    same = int.from_bytes(data[1 + width:1 + 2 * width], "little")
+    k = n - (null | same).bit_count()
     start = 1 + 2 * width
     rest = iter(struct.unpack_from(f"<{k}d", data, start))
     per = len(DETAIL_FLOATS)
-    values = [None if null[i] else characteristic[i // per] if same[i] else next(rest)
-              for i in range(n)]
+    values = [None if null >> i & 1 else characteristic[i // per] if same >> i & 1
+              else next(rest) for i in range(n)]
     return values, start + 8 * k
 
 
 def _mask(bits: list[bool]) -> bytes:
     return sum(1 << i for i, b in enumerate(bits) if b).to_bytes((len(bits) + 7) // 8, "little")
-
-
-def _unmask(data: bytes, offset: int, n: int) -> list[bool]:
-    value = int.from_bytes(data[offset:offset + (n + 7) // 8], "little")
-    return [bool(value >> i & 1) for i in range(n)]
 
 
 def _identical(a: float | None, b: float | None) -> bool:
@@ -264,28 +262,28 @@ def decode(row: Mapping[str, Any], body: Mapping[str, Any]) -> dict[str, Any]:
         raise CodecError(f"passage {row['id']}: unknown detail layout {detail[0]}")
     shapes = body["responses"]
     n = len(shapes) * len(DETAIL_FLOATS)
-    characteristic = [row[response_column(s["name"], "characteristic")] for s in shapes]
-    floats, end = _unpack_floats(detail, n, characteristic)
+    columns = [_COLUMNS[s["name"]] for s in shapes]
+    floats, end = _unpack_floats(detail, n, [row[c[1]] for c in columns])
     reason, warnings, anomalies = json.loads(_decompress(detail[end:]))
     responses = []
-    for i, shape in enumerate(shapes):
-        name = shape["name"]
+    for i, (shape, (value, characteristic, utilisation, measured)) in enumerate(
+            zip(shapes, columns, strict=True)):
         std, low, high, scatter, expected_u, residual, z = floats[7 * i:7 * i + 7]
         responses.append({
-            "name": name,
+            "name": shape["name"],
             "unit": shape["unit"],
-            "value": row[response_column(name, "value")],
+            "value": row[value],
             "std": std,
             "interval_90": [low, high],
-            "characteristic_value": row[response_column(name, "characteristic")],
+            "characteristic_value": row[characteristic],
             "skill": shape["skill"],
             "scatter_cov": scatter,
             "surrogate_log_std": shape["surrogate_log_std"],
             "limit": shape["limit"],
             "limit_basis": shape["limit_basis"],
-            "utilisation": row[response_column(name, "utilisation")],
+            "utilisation": row[utilisation],
             "expected_utilisation": expected_u,
-            "measured": row[response_column(name, "measured")],
+            "measured": row[measured],
             "residual": residual,
             "z": z,
         })

@@ -70,7 +70,8 @@ def contexts(db: Session | Connection, ids: Iterable[int]) -> dict[int, dict[str
 def answers(db: Session | Connection, rows: Sequence[Any]) -> list[dict[str, Any]]:
     """The acknowledged answers of stored rows (``select(passages_table)`` rows), in order."""
     bodies = contexts(db, {r.context_id for r in rows})
-    return [decode(r._mapping, bodies[r.context_id]) for r in rows]
+    keys = list(rows[0]._fields) if rows else []
+    return [decode(dict(zip(keys, r, strict=True)), bodies[r.context_id]) for r in rows]
 
 
 def time_ordered(since: datetime | None, until: datetime | None, verdict: str | None,
