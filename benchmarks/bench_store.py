@@ -18,18 +18,22 @@ summary latency, and ingest latency on a bulk-loaded database (SQLite and Postgr
 3. **Load.** Into a database migrated and initialised by the service itself (lifespan), with
    the passages table's indexes dropped during the load and re-created from their own
    definitions afterwards: SQLite ``executemany`` in 100,000-row transactions with
-   ``PRAGMA synchronous=OFF`` for the load only; PostgreSQL ``COPY`` (psycopg, text), then
-   ``VACUUM ANALYZE`` (SQLite ``ANALYZE``).
+   ``PRAGMA synchronous=OFF`` for the load only; PostgreSQL ``COPY`` (psycopg, text) of every
+   row (``--pg-load copy``) or, for sizes Python cannot make in time, ``COPY`` of the encoded
+   templates and ``INSERT ... SELECT`` in PostgreSQL (``--pg-load sql``, see
+   :func:`load_postgres`); then ``VACUUM ANALYZE`` (SQLite ``ANALYZE``). The rows are
+   checked to decode through ``app.passage_store.answers``.
 4. **Measure** through a real uvicorn (``python -m app.cli serve``, keep-alive HTTP/1.1 from
    this process): every listing filter (100-row pages, ``--reps`` repetitions after 2 warm-up
-   requests), 20 consecutive cursor pages from the middle, the summary (day over 365 days,
-   month over the year, hour over a week), then single-passage POSTs at a steady 100 req/s
-   for ``--ingest-s`` seconds. Queries slower than their target get their plan
-   (``EXPLAIN QUERY PLAN`` / ``EXPLAIN ANALYZE``) in the report.
+   requests), 20 consecutive cursor pages, the summary (day over 365 days, month over the
+   year, hour over a week), then single-passage POSTs at a steady 100 req/s for
+   ``--ingest-s`` seconds; afterwards, in this process, the SQL / decoding / JSON parts of
+   each page, the summary's statements, and each listing's plan (``EXPLAIN QUERY PLAN`` /
+   ``EXPLAIN ANALYZE``; in full for the summaries that miss their target).
 
 Prints a markdown section per backend; ``--write`` replaces the "## Passage store (issue 14):
 <backend>" sections of docs/benchmarks.md. Defaults are small (``make bench``); the issue's
-sizes: ``--sqlite-rows 1000000 --pg-rows 10000000``.
+sizes: ``--sqlite-rows 1000000 --pg-rows 10000000 --pg-load sql --ingest-s 30``.
 """
 
 from __future__ import annotations
@@ -932,10 +936,10 @@ def run_backend(backend: str, url: str, db_path: Path | None, sets: list[list[An
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--backend", choices=("sqlite", "postgresql", "both"), default="both")
-    parser.add_argument("--sqlite-rows", type=int, default=50_000)
-    parser.add_argument("--pg-rows", type=int, default=50_000)
+    parser.add_argument("--sqlite-rows", type=int, default=20_000)
+    parser.add_argument("--pg-rows", type=int, default=20_000)
     parser.add_argument("--per-day", type=int, default=200, help="passages a day per bridge")
-    parser.add_argument("--templates", type=int, default=2000,
+    parser.add_argument("--templates", type=int, default=500,
                         help="real passages evaluated to synthesise from")
     parser.add_argument("--reps", type=int, default=20)
     parser.add_argument("--ingest-s", type=float, default=10.0)
