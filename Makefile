@@ -15,9 +15,12 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # Two pytest workers (pytest-xdist) on the machine's 2 cores; hypothesis keeps its files out
-# of the checkout.
+# of the checkout. Temporary files (SQLite databases, models, campaigns, PostgreSQL's data) go
+# to tmpfs where there is one: an fsync costs nothing there, 1-8 ms on the disk, and the SQLite
+# tests commit with synchronous=FULL (test_bridges.py: 91 s -> 57 s). TEST_TMPDIR overrides.
+TEST_TMPDIR ?= $(if $(wildcard /dev/shm),/dev/shm,$${TMPDIR:-/tmp})
 test: install browser
-	HYPOTHESIS_STORAGE_DIRECTORY=$${TMPDIR:-/tmp}/bridgesafe-hypothesis $(BIN)/python -m pytest -q -n 2
+	TMPDIR=$(TEST_TMPDIR) HYPOTHESIS_STORAGE_DIRECTORY=$(TEST_TMPDIR)/bridgesafe-hypothesis $(BIN)/python -m pytest -q -n 2
 
 # The distribution's headless Chromium for the dashboard's browser tests (Playwright drives
 # /usr/bin/chromium; never `playwright install`). Needs root (CI runs as root) the first time.
