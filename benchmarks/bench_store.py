@@ -414,6 +414,9 @@ def sizes_sqlite(path: Path, rows: int) -> dict[str, Any]:
         split = dict(con.execute("SELECT name, SUM(pgsize) FROM dbstat GROUP BY name"))
     except sqlite3.OperationalError:  # no dbstat in this SQLite build
         pass
+    free = con.execute("PRAGMA freelist_count").fetchone()[0]
+    if free:  # pages of dropped objects, counted in the file size until a VACUUM
+        split["free pages (freelist)"] = free * con.execute("PRAGMA page_size").fetchone()[0]
     con.close()
     size = path.stat().st_size
     return {"total": size, "per_row": size / rows, "split": split}
@@ -873,6 +876,7 @@ def run_backend(backend: str, url: str, db_path: Path | None, sets: list[list[An
         load = (load_sqlite(db_path, synth) if db_path is not None
                     else load_postgres(url, synth, args.pg_load))
         print(f"[{backend}] loaded {rows:,} rows in {time.perf_counter() - t:.0f} s", flush=True)
+        load["templates"] = sum(len(s) for s in sets)
         if sidecar is not None:
             sidecar.write_text(json.dumps(load))
     check_stored(url)
@@ -924,7 +928,8 @@ def run_backend(backend: str, url: str, db_path: Path | None, sets: list[list[An
               "uvicorn (`python -m app.cli serve`, one worker) on PostgreSQL 16 (pgserver, "
               "local socket, default settings: shared_buffers 128 MB)")
     return {"rows": rows, "bridges": synth.n_bridges, "per_day": args.per_day,
-            "templates": sum(len(s) for s in sets), "load": load, "sizes": sizes,
+            "templates": load.get("templates", sum(len(s) for s in sets)), "load": load,
+            "sizes": sizes,
             "size_label": "file / rows" if db_path is not None else
             "pg_total_relation_size(passages) + passage_contexts",
             "verdicts": verdicts, "reads": reads, "ingest": ingest, "plans": plans,
