@@ -46,7 +46,7 @@ def backend(request: pytest.FixtureRequest) -> str:
     return str(request.param)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def seeded(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Seeded]:
     """A uvicorn (thread) on a fresh SQLite database with the small test model of
     paper-23m in two versions (2 active), 120 passages over the last 20 h stored through
@@ -72,9 +72,11 @@ def seeded(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Seeded]:
             yield Seeded(base, ids, api, job.json()["id"], models)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def browser() -> Iterator[Any]:
-    """The distribution's headless Chromium, one for the session."""
+    """The distribution's headless Chromium, one for these tests. Package scope, not session:
+    Playwright's sync API keeps an event loop running in the thread, and any later test of
+    the same worker calling ``asyncio.run`` would fail."""
     if not CHROMIUM.exists():
         pytest.fail(f"{CHROMIUM} missing: run `make browser` (Debian package chromium)")
     from playwright.sync_api import sync_playwright
