@@ -153,28 +153,7 @@ def encode(answer: Mapping[str, Any], passed_at: datetime, created_at: datetime,
     """
     cid, body = _context(answer)
     responses = answer["responses"]
-    row: dict[str, Any] = {
-        "id": answer["id"],
-        "bridge_id": answer["bridge_id"],
-        "passed_at": passed_at,
-        "created_at": created_at,
-        "verdict": answer["verdict"],
-        "governing_criterion": criterion_code(answer["governing_criterion"]),
-        "max_utilisation": answer["max_utilisation"],
-        "in_domain": answer["in_domain"],
-        "monitored": answer["monitored"],
-        "model_version": answer["model_version"],
-        "client_passage_id": answer["client_passage_id"],
-        "request_sha256": bytes.fromhex(request_sha256) if request_sha256 else None,
-        "context_id": cid,
-        **{name: answer["inputs"].get(name) for name in KNOWN_FEATURE_COLUMNS},
-    }
-    for r in responses:
-        name = r["name"]
-        row[response_column(name, "value")] = r["value"]
-        row[response_column(name, "characteristic")] = r["characteristic_value"]
-        row[response_column(name, "utilisation")] = r["utilisation"]
-        row[response_column(name, "measured")] = r["measured"]
+    row = _typed_columns(answer, passed_at, created_at, request_sha256, cid)
     floats: list[float | None] = []
     same: list[bool] = []
     for r in responses:
@@ -213,13 +192,11 @@ def _same(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
     return a == b and keys(a) == keys(b)
 
 
-def encode_verbatim(answer: Mapping[str, Any], passed_at: datetime, created_at: datetime,
-                    request_sha256: str | None) -> tuple[dict[str, Any], int, dict[str, Any]]:
-    """Like :func:`encode` for an answer of an older layout: the typed columns hold what the
-    answer has, the detail the whole answer verbatim."""
+def _typed_columns(answer: Mapping[str, Any], passed_at: datetime, created_at: datetime,
+                   request_sha256: str | None, cid: int) -> dict[str, Any]:
+    """The typed columns of a passage row from what the answer has (every output's columns,
+    null where it has no such response)."""
     responses = {r.get("name"): r for r in answer.get("responses", [])}
-    body: dict[str, Any] = {"verbatim": True}
-    cid = context_id(body)
     row: dict[str, Any] = {
         "id": answer["id"],
         "bridge_id": answer["bridge_id"],
@@ -236,11 +213,20 @@ def encode_verbatim(answer: Mapping[str, Any], passed_at: datetime, created_at: 
         "context_id": cid,
         **{name: answer.get("inputs", {}).get(name) for name in KNOWN_FEATURE_COLUMNS},
     }
-    for output in OUTPUT_NAMES:
+    for output, (value, characteristic, utilisation, measured) in _COLUMNS.items():
         r = responses.get(output, {})
-        for kind, key in (("value", "value"), ("characteristic", "characteristic_value"),
-                          ("utilisation", "utilisation"), ("measured", "measured")):
-            row[response_column(output, kind)] = r.get(key)
+        row[value], row[characteristic] = r.get("value"), r.get("characteristic_value")
+        row[utilisation], row[measured] = r.get("utilisation"), r.get("measured")
+    return row
+
+
+def encode_verbatim(answer: Mapping[str, Any], passed_at: datetime, created_at: datetime,
+                    request_sha256: str | None) -> tuple[dict[str, Any], int, dict[str, Any]]:
+    """Like :func:`encode` for an answer of an older layout: the typed columns hold what the
+    answer has, the detail the whole answer verbatim."""
+    body: dict[str, Any] = {"verbatim": True}
+    cid = context_id(body)
+    row = _typed_columns(answer, passed_at, created_at, request_sha256, cid)
     row["detail"] = bytes([VERBATIM_VERSION]) + zlib.compress(_exact(answer), 9)
     return row, cid, body
 
