@@ -112,6 +112,9 @@ class UtcTimestamp(TypeDecorator[datetime]):
         return dialect.type_descriptor(DateTime(timezone=True))
 
     def process_bind_param(self, value: datetime | None, dialect: Dialect) -> Any:
+        """A naive datetime is taken as UTC, as SQLite's other timestamp columns give them."""
+        if value is not None and value.tzinfo is None:
+            value = value.replace(tzinfo=UTC)
         if value is None or dialect.name != "sqlite":
             return value
         return (value - EPOCH) // MICROSECOND

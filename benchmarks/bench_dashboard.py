@@ -87,7 +87,8 @@ def timed_get(http: httpx.Client, path: str, runs: int,
               timings: dict[str, list[float]] | None = None) -> list[float]:
     """Seconds per GET of ``path`` (after one warm-up); each must answer 200. The answers'
     ``Server-Timing`` entries (ms) are appended to ``timings`` in seconds, by name."""
-    assert http.get(path).status_code == 200
+    warm = http.get(path)
+    assert warm.status_code == 200, f"{path}: {warm.status_code} {warm.text[:500]}"
     out = []
     for _ in range(runs):
         start = time.perf_counter()

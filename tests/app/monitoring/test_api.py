@@ -265,7 +265,9 @@ def test_a_measured_output_the_model_does_not_predict_is_422(
         assert c.get(f"{BRIDGE}/state").json()["n_passages"] == 1
 
 
-def test_the_state_history_ends_at_the_learnt_state_and_narrows(client: TestClient) -> None:
+def test_the_state_history_ends_at_the_learnt_state_and_narrows(
+    shipped: Callable[[], TestClient],
+) -> None:
     """The dashboard's stiffness curve: E re-learnt from the first n stored passages; with all
     of them it equals the state the service accumulated passage by passage (sums in another
     order: 1e-9 relative), and its statistical part shrinks about as 1/sqrt(n) (from 10 to 120
@@ -274,7 +276,9 @@ def test_the_state_history_ends_at_the_learnt_state_and_narrows(client: TestClie
     from app.services.monitoring import state_history
 
     passages, meta = stream("e090-n200-seed402")
-    post_all(client, passages[:120])
+    with shipped() as client:
+        post_all(client, passages[:120])
+    client = shipped().__enter__()  # restarted: the epoch comes from the database
     state = client.get(f"{BRIDGE}/state").json()["elastic_modulus_pa"]
     history = state_history(client.app.state.runtime, "paper-23m")  # type: ignore[attr-defined]
     assert [n for n, _ in history] == [1, 2, 5, 10, 20, 50, 100, 120]
@@ -288,3 +292,4 @@ def test_the_state_history_ends_at_the_learnt_state_and_narrows(client: TestClie
     assert again[:7] == history[:7]
     assert again[-1][1].mean == pytest.approx(
         client.get(f"{BRIDGE}/state").json()["elastic_modulus_pa"]["mean"], rel=1e-9)
+    client.__exit__(None, None, None)
