@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import fcntl
 import hashlib
-import json
 import os
 import re
 from collections.abc import Callable, Iterator, Sequence
@@ -45,7 +44,7 @@ from app.orm import (
     passages_table,
     response_column,
 )
-from app.passage_codec import criterion_name
+from app.passage_codec import answer_json, criterion_name
 from app.passage_store import answers
 from app.vocab import OUTPUT_NAMES
 
@@ -86,12 +85,6 @@ def _passages(n: int) -> str:
 
 class ArchiveError(RuntimeError):
     """The archive cannot proceed safely (the message says why and what to do)."""
-
-
-def answer_json(answer: dict[str, Any]) -> bytes:
-    """The JSON the service answers ``answer`` with (starlette's JSONResponse encoding)."""
-    return json.dumps(answer, ensure_ascii=False, allow_nan=False, indent=None,
-                      separators=(",", ":")).encode()
 
 
 def content_sha256(seqs: Sequence[int], texts: Sequence[bytes]) -> str:

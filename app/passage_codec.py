@@ -64,7 +64,7 @@ def _canonical(value: Any) -> bytes:
                       allow_nan=False).encode()
 
 
-def _exact(value: Any) -> bytes:
+def answer_json(value: Any) -> bytes:
     """The JSON the service answers with (starlette's JSONResponse encoding)."""
     return json.dumps(value, ensure_ascii=False, allow_nan=False, indent=None,
                       separators=(",", ":")).encode()
@@ -227,7 +227,7 @@ def encode_verbatim(answer: Mapping[str, Any], passed_at: datetime, created_at: 
     body: dict[str, Any] = {"verbatim": True}
     cid = context_id(body)
     row = _typed_columns(answer, passed_at, created_at, request_sha256, cid)
-    row["detail"] = bytes([VERBATIM_VERSION]) + zlib.compress(_exact(answer), 9)
+    row["detail"] = bytes([VERBATIM_VERSION]) + zlib.compress(answer_json(answer), 9)
     return row, cid, body
 
 

@@ -25,10 +25,11 @@ from fastapi.testclient import TestClient
 from sqlalchemy import select
 
 from app import cli
-from app.archive import SCHEMA, answer_json, content_sha256
+from app.archive import SCHEMA, content_sha256
 from app.db import make_engine
 from app.main import create_app
 from app.orm import passages_table, response_column
+from app.passage_codec import answer_json
 from app.settings import Settings, get_settings
 from app.vocab import OUTPUT_NAMES
 from tests.app.conftest import SHIPPED_MODELS
@@ -322,7 +323,7 @@ def _kill_fork(argv: list[str], env: dict[str, str], lines: int, rng: random.Ran
             os.close(read)
             os.environ.update(env)
             sys.stdout = os.fdopen(write, "w", buffering=1)
-            sys.stderr = log.open("w")  # noqa: SIM115 - the child ends with _exit
+            sys.stderr = log.open("w")  # the child ends with _exit, never closing it
             get_settings.cache_clear()
             code = cli.main(argv)
         finally:

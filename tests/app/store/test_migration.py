@@ -4,7 +4,6 @@ kept verbatim, the sequence continues, and a downgrade gives the JSON answers ba
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from datetime import datetime
 from pathlib import Path
@@ -16,6 +15,7 @@ from alembic import command
 from fastapi.testclient import TestClient
 
 from app.main import create_app
+from app.passage_codec import answer_json
 from app.settings import Settings
 from tests.app.conftest import new_database_url
 from tests.app.test_migrations import _alembic
@@ -26,10 +26,6 @@ OLD_PASSAGES = sa.table(
     sa.column("verdict", sa.String()), sa.column("client_passage_id", sa.String()),
     sa.column("request_sha256", sa.String()), sa.column("answer", sa.JSON()),
     sa.column("created_at", sa.DateTime(timezone=True)))
-
-
-def _exact(value: Any) -> bytes:
-    return json.dumps(value, ensure_ascii=False, allow_nan=False, separators=(",", ":")).encode()
 
 
 def _served(make_settings: Callable[..., Settings]) -> list[dict[str, Any]]:
@@ -68,9 +64,9 @@ def test_0006_rows_upgrade_byte_for_byte_and_downgrade(
     command.upgrade(cfg, "head")
     with TestClient(create_app(make_settings(database_url=url))) as client:
         for a in answers:
-            assert client.get(f"/v1/passages/{a['id']}").content == _exact(a)
+            assert client.get(f"/v1/passages/{a['id']}").content == answer_json(a)
         listed = client.get("/v1/passages").json()["items"]
-        assert [_exact(x) for x in listed] == [_exact(a) for a in answers]
+        assert [answer_json(x) for x in listed] == [answer_json(a) for a in answers]
         new = client.post("/v1/passages", json={"bridge_id": "paper-23m", "speed_kmh": 301.0})
         assert new.status_code == 201
         last = client.get("/v1/passages", params={"order": "desc", "limit": 1}).json()
@@ -85,5 +81,5 @@ def test_0006_rows_upgrade_byte_for_byte_and_downgrade(
         hashes = {r.id: r.request_sha256 for r in conn.execute(sa.select(OLD_PASSAGES))}
     engine.dispose()
     for a in answers:
-        assert _exact(back[a["id"]]) == _exact(a)
+        assert answer_json(back[a["id"]]) == answer_json(a)
     assert hashes[served[0]["id"]] == "ab" * 32 and hashes[served[1]["id"]] == ""

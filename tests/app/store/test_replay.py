@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from app.passage_codec import CodecError, decode, encode
+from app.passage_codec import CodecError, answer_json, decode, encode
 from tests.app.passagefactory import answer
 
 #: Passage requests giving answers of different shapes on the small test model.
@@ -24,11 +24,6 @@ BODIES: list[dict[str, Any]] = [
     {"speed_kmh": 300.0, "elastic_modulus_pa": 3.1e10, "damping_ratio": 0.03},
     {"speed_kmh": 300.0, "passed_at": "2026-01-01T00:00:00Z"},  # no microseconds
 ]
-
-
-def _exact(value: Any) -> bytes:
-    """The service's JSON encoding (starlette JSONResponse)."""
-    return json.dumps(value, ensure_ascii=False, allow_nan=False, separators=(",", ":")).encode()
 
 
 def test_every_answer_comes_back_byte_for_byte(client: TestClient) -> None:
@@ -47,18 +42,18 @@ def test_every_answer_comes_back_byte_for_byte(client: TestClient) -> None:
     for passage_id, content in first.items():
         assert client.get(f"/v1/passages/{passage_id}").content == content
     listed = client.get("/v1/passages", params={"limit": 100}).json()["items"]
-    assert {a["id"]: _exact(a) for a in listed} == first
+    assert {a["id"]: answer_json(a) for a in listed} == first
     batch = client.post("/v1/passages/batch", json={"passages": [
         {"bridge_id": "paper-23m", "client_passage_id": f"replay-{i}", **body}
         for i, body in enumerate(BODIES)]})
     assert batch.status_code == 200 and batch.json()["replayed"] == len(BODIES)
-    assert [_exact(a) for a in batch.json()["passages"]] == list(first.values())
+    assert [answer_json(a) for a in batch.json()["passages"]] == list(first.values())
 
 
 def test_a_stored_form_that_would_change_the_answer_is_refused() -> None:
     served, passed_at, created_at = answer(1)
     row, _, body = encode(served, passed_at, created_at, None)
-    assert _exact(decode(row, body)) == _exact(served)
+    assert answer_json(decode(row, body)) == answer_json(served)
     reordered = dict(reversed(list(served.items())))  # same content, another key order
     with pytest.raises(CodecError):
         encode(reordered, passed_at, created_at, None)
@@ -73,5 +68,5 @@ def test_the_packed_detail_keeps_signs_nulls_and_duplicates() -> None:
     response["interval_90"] = [response["interval_90"][0], response["characteristic_value"]]
     row, _, body = encode(served, passed_at, created_at, None)
     decoded = decode(row, body)
-    assert _exact(decoded) == _exact(served)
+    assert answer_json(decoded) == answer_json(served)
     assert str(decoded["responses"][0]["std"]) == "-0.0"
