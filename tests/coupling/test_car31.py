@@ -11,6 +11,7 @@ from simcore.coupling.car31_coupled import solve_car31_coupled
 from simcore.coupling.moving_force import solve_moving_force
 from simcore.errors import ConvergenceError
 from simcore.passage import run_passage
+from tests.coupling.test_car31_regression import load_pinned
 
 SMOOTH = {"spectrum": "none"}
 
@@ -31,12 +32,15 @@ def test_paper_case_converges_within_6_iterations(paper_case):
     assert len(paper_case.iteration_midspan_displacement_m) == s["iterations"], "Fig. 3 runs"
     assert 0.5e-3 < s["max_midspan_displacement_m"] < 0.8e-3, (
         f"mid-span {s['max_midspan_displacement_m']} m vs paper Fig. 3 (about 0.6-0.7 mm)")
+    pinned = load_pinned()["summary"]  # recorded from main, tests/coupling/test_car31_regression
     for key in ("max_midspan_lateral_displacement_m", "max_deck_acceleration_m_s2",
                 "max_derailment_coefficient", "max_wheel_unloading_rate",
                 "max_carbody_vertical_acceleration_m_s2",
                 "max_carbody_lateral_acceleration_m_s2", "irregularity_vertical_std_m",
-                "irregularity_torsional_mean_rad", "wall_time_s"):
-        assert np.isfinite(s[key]), f"summary key {key}"
+                "irregularity_torsional_mean_rad"):
+        assert s[key] == pytest.approx(pinned[key], rel=1e-9, abs=0.0), (
+            f"{key}: {s[key]!r} vs pinned {pinned[key]!r}")
+    assert s["wall_time_s"] > 0.0, "wall time measured"
     assert 0.0 < s["max_wheel_unloading_rate"] < 1.0, "wheel unloading rate in (0, 1)"
 
 
