@@ -29,7 +29,7 @@ from sqlalchemy import (
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 from sqlalchemy.types import TypeEngine
 
-from app.vocab import FEATURE_NAMES, OUTPUT_NAMES
+from app.vocab import FEATURE_NAMES, OUTPUT_NAMES, VERDICTS
 
 #: Passage input columns, one per surrogate feature the service fills (SI units).
 KNOWN_FEATURE_COLUMNS = FEATURE_NAMES
@@ -183,6 +183,28 @@ passages_table = Table(
           "passed_at", "seq"),
     # a seq is never handed out twice (SQLite would reuse a deleted highest rowid)
     sqlite_autoincrement=True,
+)
+
+
+#: Hourly rollup of the stored passages (app.passage_rollup): per bridge and UTC hour with
+#: passages, the passage count, the count per verdict, and per summary quantity (each output's
+#: utilisation and measured value) the number of values, their maximum and, packed in
+#: ``histograms``, their log-binned histogram. Kept when the archive deletes the passages.
+passage_rollups_table = Table(
+    "passage_rollups",
+    Base.metadata,
+    Column("bridge_id", String(64), primary_key=True),
+    #: Start of the hour (UTC).
+    Column("hour", UtcTimestamp(), primary_key=True),
+    Column("passages", Integer(), nullable=False),
+    *[Column(f"n_{v}", Integer(), nullable=False) for v in VERDICTS],
+    *[Column(f"n_{response_column(o, k)}", Integer(), nullable=False)
+      for o in OUTPUT_NAMES for k in ("utilisation", "measured")],
+    *[Column(f"max_{response_column(o, k)}", Float(), nullable=True)
+      for o in OUTPUT_NAMES for k in ("utilisation", "measured")],
+    Column("histograms", LargeBinary(), nullable=False),
+    # the rows are the primary-key b-tree (no rowid and a second copy of the key)
+    sqlite_with_rowid=False,
 )
 
 

@@ -7,7 +7,8 @@ immutable and content-addressed, so one process-wide cache serves every database
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from datetime import UTC, datetime
+from dataclasses import dataclass
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 from sqlalchemy import (
@@ -15,7 +16,6 @@ from sqlalchemy import (
     ColumnElement,
     Connection,
     Select,
-    case,
     cast,
     func,
     literal,
@@ -27,6 +27,7 @@ from sqlalchemy import (
 from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.orm import Session
 
+from app import passage_rollup as rollup
 from app.errors import InvalidInput
 from app.orm import (
     EPOCH,
@@ -34,13 +35,14 @@ from app.orm import (
     PassageContextRow,
     UtcTimestamp,
     passage_contexts_table,
+    passage_rollups_table,
     passages_table,
-    response_column,
 )
 from app.passage_codec import criterion_code, decode
-from app.vocab import OUTPUT_NAMES, VERDICTS
+from app.vocab import VERDICTS
 
 P = passages_table.c
+R = passage_rollups_table.c
 _contexts: dict[int, dict[str, Any]] = {}
 
 
@@ -167,64 +169,104 @@ def by_id(db: Session | Connection, passage_id: str) -> Any | None:
 _MICROS = {"hour": 3_600_000_000, "day": 86_400_000_000}
 
 
-def _bucket_start(dialect: str, bucket: str) -> ColumnElement[Any]:
-    """SQL of the UTC start of a passage's bucket: integer microseconds on SQLite, a
-    timestamp without zone (UTC) on PostgreSQL."""
+def _bucket_start(dialect: str, bucket: str, at: ColumnElement[Any]) -> ColumnElement[Any]:
+    """SQL of the UTC start of the bucket holding the time ``at`` (a UtcTimestamp column):
+    integer microseconds on SQLite, a timestamp without zone (UTC) on PostgreSQL."""
     if dialect == "postgresql":
-        return func.date_trunc(bucket, func.timezone("UTC", P.passed_at))
-    micros = type_coerce(P.passed_at, BigInteger())
+        return func.date_trunc(bucket, func.timezone("UTC", at))
+    micros = type_coerce(at, BigInteger())
     if bucket == "month":
         seconds = func.strftime("%s", micros // 1_000_000, "unixepoch", "start of month")
         return cast(seconds, BigInteger) * 1_000_000
     return (micros // _MICROS[bucket]) * _MICROS[bucket]
 
 
-def summary_rows(db: Session, bridge_id: str, since: datetime, until: datetime,
-                 bucket: str) -> tuple[list[Any], dict[str, dict[Any, float]]]:
-    """Aggregates of a bridge's passages with ``since <= passed_at < until`` per bucket.
+def bucket_floor(t: datetime, bucket: str) -> datetime:
+    """Start of the UTC hour, day or month holding ``t`` (aware)."""
+    t = t.astimezone(UTC).replace(minute=0, second=0, microsecond=0)
+    if bucket == "hour":
+        return t
+    t = t.replace(hour=0)
+    return t if bucket == "day" else t.replace(day=1)
 
-    Returns the rows of the aggregate query (``start``, ``passages``, ``n_<verdict>``, and
-    per quantity column ``n_<column>`` and ``max_<column>``), and per quantity column the
-    nearest-rank 95th percentile by bucket start. Everything is computed in SQL:
-    ``percentile_disc`` on PostgreSQL, a ranking window on SQLite (which has no percentile).
+
+@dataclass
+class SummaryBucket:
+    """Aggregates of one bucket of :func:`summary_rows`: the passage count, the count per
+    verdict, and per quantity with values ``(n, max, p95)``."""
+
+    start: datetime
+    passages: int
+    verdicts: dict[str, int]
+    stats: dict[str, tuple[int, float, float]]
+
+
+def summary_rows(db: Session, bridge_id: str, since: datetime, until: datetime,
+                 bucket: str) -> list[SummaryBucket]:
+    """Aggregates of a bridge's passages with ``since <= passed_at < until`` per bucket, in
+    time order (buckets without passages left out).
+
+    The whole UTC hours of the window come from the hourly rollup (app.passage_rollup, which
+    keeps archived passages): counts and maxima summed and maximised in SQL over the
+    rollup's primary-key range, histograms merged in numpy. The partial hours at either end
+    (``since`` or ``until`` not on the hour) come from the stored passages, reduced by the
+    same code. Counts and maxima are exact; p95 is the upper edge of the histogram bin that
+    holds the nearest-rank 95th percentile (the ceil(0.95 n)-th smallest value), capped at
+    the maximum: at most 1 % above the exact value, never below it.
     """
     dialect = db.get_bind().dialect.name
-    start = _bucket_start(dialect, bucket).label("start")
-    where = (P.bridge_id == bridge_id, P.passed_at >= since, P.passed_at < until)
-    columns = summary_columns()
-    aggregates = [
-        func.count().label("passages"),
-        *[func.sum(case((P.verdict == v, 1), else_=0)).label(f"n_{v}") for v in VERDICTS],
-        *[func.count(P[c]).label(f"n_{c}") for c in columns],
-        *[func.max(P[c]).label(f"max_{c}") for c in columns],
-    ]
-    if dialect == "postgresql":
-        aggregates += [func.percentile_disc(0.95).within_group(P[c]).label(f"p95_{c}")
-                       for c in columns]
-    stmt = select(start, *aggregates).where(*where).group_by(start).order_by(start)
-    rows = list(db.execute(stmt))
-    if dialect == "postgresql":
-        return rows, {c: {r.start: getattr(r, f"p95_{c}") for r in rows} for c in columns}
-    p95: dict[str, dict[Any, float]] = {}
-    for c in columns:
-        ranked = (select(start, P[c].label("v"),
-                         func.row_number().over(partition_by=start, order_by=P[c]).label("rn"),
-                         func.count().over(partition_by=start).label("n"))
-                  .where(*where, P[c].is_not(None)).subquery())
-        # nearest rank ceil(0.95 n) in integer arithmetic (SQLite divides integers exactly)
-        pick = select(ranked.c.start, ranked.c.v).where(
-            ranked.c.rn == (ranked.c.n * 95 + 99) // 100)
-        p95[c] = {s: v for s, v in db.execute(pick)}
-    return rows, p95
+    since, until = since.astimezone(UTC), until.astimezone(UTC)
+    first = bucket_floor(since, "hour")
+    if first < since:
+        first += timedelta(hours=1)
+    last = max(bucket_floor(until, "hour"), first)
+    totals: dict[datetime, dict[str, Any]] = {}
+    parts: list[rollup.Histograms] = []
+    index: dict[datetime, int] = {}
+
+    def group(start: datetime) -> int:
+        return index.setdefault(start, len(index))
+
+    if first < last:
+        start_of = _bucket_start(dialect, bucket, R.hour).label("start")
+        window = (R.bridge_id == bridge_id, R.hour >= first, R.hour < last)
+        counted = ["passages", *(f"n_{v}" for v in VERDICTS),
+                   *(f"n_{q}" for q in rollup.QUANTITIES)]
+        stmt = (select(start_of, *[func.sum(R[c]).label(c) for c in counted],
+                       *[func.max(R[f"max_{q}"]).label(f"max_{q}") for q in rollup.QUANTITIES])
+                .where(*window).group_by(start_of).order_by(start_of))
+        for r in db.execute(stmt):
+            totals[bucket_datetime(r.start)] = dict(r._mapping)
+        blobs = db.execute(select(start_of, R.histograms).where(*window).order_by(R.hour)).all()
+        parts.append(rollup.parse([b.histograms for b in blobs],
+                                  [group(bucket_datetime(b.start)) for b in blobs]))
+    for lo, hi in ((since, min(first, until)), (last, until)):  # disjoint; empty or in an hour
+        if lo >= hi:
+            continue
+        stmt = select(P.bridge_id, P.passed_at, P.verdict, *(P[q] for q in rollup.QUANTITIES)
+                      ).where(P.bridge_id == bridge_id, P.passed_at >= lo, P.passed_at < hi)
+        for hour in rollup.hours(r._mapping for r in db.execute(stmt)):
+            start = bucket_floor(lo, bucket)
+            parts.append(rollup.Histograms.of(hour.counts, group(start)))
+            totals[start] = (rollup.merge(totals[start], hour.columns) if start in totals
+                             else hour.columns)
+    p95 = rollup.Histograms.concat(parts).p95()
+    out = []
+    for start in sorted(totals):
+        t = totals[start]
+        stats = {}
+        for i, q in enumerate(rollup.QUANTITIES):
+            if t[f"n_{q}"]:
+                top = t[f"max_{q}"]
+                stats[q] = (int(t[f"n_{q}"]), top, min(p95[(index[start], i)], top))
+        out.append(SummaryBucket(start, int(t["passages"]),
+                                 {v: int(t[f"n_{v}"]) for v in VERDICTS}, stats))
+    return out
 
 
 def bucket_datetime(start: Any) -> datetime:
-    """A bucket start of :func:`summary_rows` as an aware UTC datetime."""
+    """A bucket start of the summary's SQL (µs on SQLite, a naive UTC timestamp on
+    PostgreSQL) as an aware UTC datetime."""
     if isinstance(start, datetime):
         return start.replace(tzinfo=UTC)
     return EPOCH + int(start) * MICROSECOND
-
-
-def summary_columns() -> list[str]:
-    """The passage columns a summary reports: each output's utilisation and measured value."""
-    return [response_column(o, k) for o in OUTPUT_NAMES for k in ("utilisation", "measured")]

@@ -25,6 +25,7 @@ from typing import Any
 from sqlalchemy import Engine, insert
 from sqlalchemy.exc import DBAPIError, IntegrityError
 
+from app import passage_rollup
 from app.errors import Conflict, ServiceUnavailable
 from app.metrics import WriterMetrics
 from app.monitoring.monitor import Batch, Monitor
@@ -159,6 +160,7 @@ class PassageWriter:
                                            for cid, body in item.contexts.items()})
                     conn.execute(insert(passages_table),
                                  [row for item in batch for row in item.rows])
+                    passage_rollup.add(conn, [row for item in batch for row in item.rows])
                     staged = self._monitor.stage(conn, monitoring) if monitoring else None
                 if staged is not None:
                     self._monitor.apply(staged)

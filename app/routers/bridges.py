@@ -44,9 +44,11 @@ def get_summary(
     until: Annotated[UtcSafeDatetime | None, Query(description=_UNTIL)] = None,
     bucket: Annotated[Bucket, Query(description=_BUCKET)] = "day",
 ) -> BridgeSummary:
-    """The bridge's stored passages per UTC hour, day or month: count, verdicts, and the
-    maximum and 95th percentile of each criterion's utilisation and each measured response
-    (computed in the database)."""
+    """The bridge's passages per UTC hour, day or month: count, verdicts, and the maximum
+    and 95th percentile (an upper bound within 1 %) of each criterion's utilisation and each
+    measured response. Whole hours come from the hourly rollup and include archived
+    passages; a partial hour at either end (since or until not on the hour) counts the
+    stored passages only."""
     return JSONResponse(  # type: ignore[return-value]
         passages.summary(rt, session, bridge_id, since, until, bucket))
 

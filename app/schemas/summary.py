@@ -10,15 +10,19 @@ from app.schemas.common import StoredDatetime
 
 #: Width of a summary bucket (UTC calendar hours, days or months).
 Bucket = Literal["hour", "day", "month"]
-#: How ``p95`` is defined (the same on SQLite and PostgreSQL).
-P95_METHOD = "nearest rank: the ceil(0.95 n)-th smallest of the n values of the bucket"
+#: How ``p95`` is computed (the same on SQLite and PostgreSQL): from the hourly rollup's
+#: log-binned histograms (app.passage_rollup, bin ratio 1.01).
+P95_METHOD = ("upper bound of the nearest-rank 95th percentile (the ceil(0.95 n)-th smallest "
+              "of the n values of the bucket) within 1 %: the upper edge of the histogram bin "
+              "(ratio 1.01) holding that value, at most max; never below the exact value")
 
 
 class Statistic(BaseModel):
-    """Maximum and 95th percentile of one quantity over the passages of a bucket that have it."""
+    """Maximum and 95th percentile of one quantity over the passages of a bucket that have it
+    (n and max exact, p95 an upper bound within 1 %)."""
 
     n: int = Field(description="Passages of the bucket with a value.")
-    max: float
+    max: float = Field(description="Largest value (exact).")
     p95: float = Field(description=P95_METHOD)
 
 
@@ -38,7 +42,10 @@ class SummaryBucket(BaseModel):
 
 
 class BridgeSummary(BaseModel):
-    """A bridge's stored passages in buckets; buckets without passages are left out."""
+    """A bridge's passages in buckets; buckets without passages are left out. Whole UTC
+    hours come from the hourly rollup, which keeps archived passages; a partial hour at
+    either end of the window (since or until not on the hour) counts the stored passages
+    only."""
 
     bridge_id: str
     bucket: Bucket

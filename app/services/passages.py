@@ -31,7 +31,7 @@ from app.schemas.passages import (
 )
 from app.schemas.summary import BridgeSummary, Bucket
 from app.surrogate import Surrogate
-from app.vocab import KNOWN_OUTPUTS, OUTPUT_NAMES, VERDICTS, OutputName, Verdict
+from app.vocab import KNOWN_OUTPUTS, OUTPUT_NAMES, OutputName, Verdict
 from app.writer import DuplicatePassage
 
 #: Attempts when a concurrent request stores the same idempotency key first.
@@ -339,7 +339,8 @@ def _bucket_end(start: datetime, bucket: Bucket) -> datetime:
 def summary(rt: Runtime, session: Session, bridge_id: str, since: datetime | None,
             until: datetime | None, bucket: Bucket = "day") -> dict[str, Any]:
     """Counts, verdicts, and maximum and 95th percentile of each criterion's utilisation
-    and each measured response, per UTC bucket of a bridge's stored passages.
+    and each measured response, per UTC bucket of a bridge's passages (whole hours from the
+    hourly rollup, archived passages included; partial hours from the stored passages).
 
     Default window: the last 7 days (hour), 365 days (day) or 3653 days (month) up to now.
 
@@ -360,22 +361,17 @@ def summary(rt: Runtime, session: Session, bridge_id: str, since: datetime | Non
         message = (f"query.since: at most {MAX_SUMMARY_BUCKETS} {bucket} buckets per query; "
                    "narrow since/until or use a wider bucket")
         raise InvalidInput(message, {"query.since": message})
-    rows, p95 = store.summary_rows(session, bridge_id, since, until, bucket)
     buckets = []
-    for r in rows:
-        start = store.bucket_datetime(r.start)
+    for b in store.summary_rows(session, bridge_id, since, until, bucket):
         stats: dict[str, dict[str, Any]] = {"utilisation": {}, "measured": {}}
         for output in OUTPUT_NAMES:
             for kind in stats:
-                column = response_column(output, kind)
-                n = getattr(r, f"n_{column}")
-                if n:
-                    stats[kind][output] = {"n": n, "max": getattr(r, f"max_{column}"),
-                                           "p95": p95[column][r.start]}
-        buckets.append({"start": start, "end": _bucket_end(start, bucket),
-                        "passages": r.passages,
-                        "verdicts": {v: int(getattr(r, f"n_{v}")) for v in VERDICTS},
-                        **stats})
+                found = b.stats.get(response_column(output, kind))
+                if found is not None:
+                    n, top, p95 = found
+                    stats[kind][output] = {"n": n, "max": top, "p95": p95}
+        buckets.append({"start": b.start, "end": _bucket_end(b.start, bucket),
+                        "passages": b.passages, "verdicts": b.verdicts, **stats})
     return BridgeSummary.model_validate(
         {"bridge_id": bridge_id, "bucket": bucket, "since": since, "until": until,
          "buckets": buckets}).model_dump(mode="json")

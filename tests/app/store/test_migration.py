@@ -1,6 +1,7 @@
 """Migration 0007 on a database written in the 0006 layout (a JSON answer per passage): every
 stored answer comes back byte for byte from the compact layout, an answer of an older shape is
-kept verbatim, the sequence continues, and a downgrade gives the JSON answers back."""
+kept verbatim, the sequence continues, and a downgrade gives the JSON answers back. Migration
+0008 fills the hourly rollup from the stored passages."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import sqlalchemy as sa
 from alembic import command
 from fastapi.testclient import TestClient
 
+from app import passage_rollup
 from app.main import create_app
 from app.passage_codec import answer_json
 from app.settings import Settings
@@ -83,3 +85,39 @@ def test_0006_rows_upgrade_byte_for_byte_and_downgrade(
     for a in answers:
         assert answer_json(back[a["id"]]) == answer_json(a)
     assert hashes[served[0]["id"]] == "ab" * 32 and hashes[served[1]["id"]] == ""
+
+
+
+def test_0008_fills_the_rollups_of_0007_passages_and_downgrades(
+    make_settings: Callable[..., Settings],
+) -> None:
+    """Passages stored by the service, the database downgraded to 0007 (the rollups gone),
+    upgraded again: migration 0008 fills the rollups from the passages equal, byte for byte,
+    to those the writer had kept, and the summary answers as before."""
+    settings = make_settings()
+    window = {"bucket": "hour", "since": "2026-03-01T00:00:00Z", "until": "2026-03-02T00:00:00Z"}
+    with TestClient(create_app(settings)) as client:
+        for minutes in range(0, 600, 7):
+            resp = client.post("/v1/passages/batch", json={"passages": [
+                {"bridge_id": "paper-23m", "speed_kmh": 200.0 + minutes / 3 + k,
+                 "passed_at": f"2026-03-01T{minutes // 60:02d}:{minutes % 60:02d}:{k:02d}Z",
+                 **({"measured": {"max_deck_acceleration_m_s2": 0.5 + minutes / 1000}}
+                    if k else {})} for k in range(2)]})
+            assert resp.status_code == 201, resp.text
+        summary = client.get("/v1/bridges/paper-23m/summary", params=window).json()
+    assert sum(b["passages"] for b in summary["buckets"]) == 2 * len(range(0, 600, 7))
+    engine = sa.create_engine(settings.database_url)
+    try:
+        with engine.connect() as conn:
+            kept = passage_rollup.stored(conn)
+        cfg = _alembic(settings.database_url.replace("%", "%%"))
+        command.downgrade(cfg, "0007")
+        assert "passage_rollups" not in sa.inspect(engine).get_table_names()
+        command.upgrade(cfg, "head")
+        with engine.connect() as conn:
+            assert passage_rollup.stored(conn) == kept
+    finally:
+        engine.dispose()
+    assert len(kept) == 10
+    with TestClient(create_app(settings)) as client:
+        assert client.get("/v1/bridges/paper-23m/summary", params=window).json() == summary

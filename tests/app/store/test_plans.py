@@ -1,5 +1,6 @@
 """Every listing is served by an index in its order: the query plans of each filter, alone and
-with a bridge, both orders, with and without a cursor, have no full scan and no sort.
+with a bridge, both orders, with and without a cursor, have no full scan and no sort. The
+summary reads a primary-key range of the hourly rollup.
 
 SQLite: ``EXPLAIN QUERY PLAN`` of the statement the service runs. PostgreSQL: ``EXPLAIN`` with
 sequential scans and sorts priced out, so a plan still showing one has no index to use.
@@ -12,7 +13,8 @@ from datetime import UTC, datetime
 from typing import Any
 
 import pytest
-from sqlalchemy import text
+from sqlalchemy import event, text
+from sqlalchemy.orm import Session
 
 from app import passage_store as store
 from app.db import make_engine
@@ -76,3 +78,45 @@ def test_every_listing_is_an_index_range_in_order(database_url: str, order: str)
                   "ix_passages_verdict_passed", "ix_passages_bridge_verdict_passed",
                   "ix_passages_governing_passed", "ix_passages_bridge_governing_passed"):
         assert index in uses, f"{index} serves no listing"
+
+
+@pytest.mark.parametrize("bucket", ["hour", "day", "month"])
+def test_the_summary_reads_a_rollup_key_range(database_url: str, bucket: str) -> None:
+    """The summary's statements on the rollup (app.passage_store.summary_rows over whole
+    hours) are a range of its primary key for one bridge: no scan of it, no sort of it."""
+    engine = make_engine(database_url)
+    statements: list[tuple[str, Any]] = []
+
+    def grab(conn: Any, cursor: Any, statement: str, parameters: Any, context: Any,
+             executemany: bool) -> None:
+        statements.append((statement, parameters))
+
+    event.listen(engine, "before_cursor_execute", grab)
+    with Session(engine) as session:
+        store.summary_rows(session, "b", T0, T1, bucket)
+    event.remove(engine, "before_cursor_execute", grab)
+    sqlite = engine.dialect.name == "sqlite"
+    plans = []
+    with engine.connect() as conn:
+        if not sqlite:
+            conn.exec_driver_sql("SET enable_seqscan = off")
+            conn.exec_driver_sql("SET enable_sort = off")
+        for statement, parameters in statements:
+            prefix = "EXPLAIN QUERY PLAN " if sqlite else "EXPLAIN "
+            plans.append([str(r[-1] if sqlite else r[0])
+                          for r in conn.exec_driver_sql(prefix + statement, parameters)])
+    engine.dispose()
+    assert len(plans) == 2 and all("FROM passage_rollups" in s for s, _ in statements)
+    for plan in plans:
+        assert not any(("SCAN" in s and "INDEX" not in s) or "Seq Scan" in s for s in plan), plan
+        if sqlite:
+            assert ("SEARCH passage_rollups USING PRIMARY KEY (bridge_id=? AND hour>? AND "
+                    "hour<?)") in plan, plan
+        else:
+            assert "Index Scan using passage_rollups_pkey" in "\n".join(plan), plan
+            cond = next(s for s in plan if "Index Cond" in s)
+            assert "bridge_id" in cond and "hour >=" in cond and "hour <" in cond, plan
+    # the histograms in key order; the aggregate sorts its buckets only (GROUP BY a bucket
+    # start: a temporary b-tree of the window's rollup rows on SQLite, a sort of the hashed
+    # buckets on PostgreSQL)
+    assert not any("TEMP B-TREE" in s or "Sort" in s for s in plans[1]), plans[1]

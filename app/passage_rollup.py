@@ -1,0 +1,351 @@
+"""Hourly rollup of the stored passages: what a summary needs of each bridge-hour.
+
+One ``passage_rollups`` row (app.orm) per bridge and UTC hour with passages: the passage
+count, the count per verdict, and per summary quantity (:data:`QUANTITIES`: each output's
+utilisation and measured value) the number of values ``n_<q>``, their maximum ``max_<q>``
+(both exact) and a log-binned histogram, all in the ``histograms`` blob. The passage writer
+merges each commit's passages into the rows of their hours in the same transaction
+(:func:`add`); :func:`rebuild` recomputes the rows from the stored passages. The archive
+deletes passages but not their rollups, so summaries still cover archived hours.
+
+Histogram bins (ratio :data:`GAMMA` = 1.01): bin ``k`` holds the values in
+``(GAMMA**(k-1), GAMMA**k]``, so the upper edge of a value's bin exceeds it by less than 1 %;
+bin :data:`ZERO_BIN` (-32768) holds the values <= 0 (a utilisation can be 0; measured values
+are > 0), bin -32767 everything in ``(0, GAMMA**-32767]`` and bin 32767 everything above
+``GAMMA**32766`` (upper edge infinite): the 1 % holds between 1e-141 and 1e141.
+
+Blob layout (little-endian): byte 0 the layout version (:data:`LAYOUT_VERSION` = 1), byte 1
+the width ``w`` of a count in bytes (1, 2 or 4: the fewest holding the largest count), then
+records ``(uint8 position of the quantity in QUANTITIES, int16 bin, uint<8w> count)`` sorted
+by quantity and bin, one per non-empty bin (4 bytes a record at w = 1). Records of one layout
+concatenate, so the blobs of a whole summary are parsed by one ``numpy.frombuffer`` per layout.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from sqlalchemy import Connection, bindparam, delete, insert, select, update
+from sqlalchemy.dialects import postgresql
+from sqlalchemy.orm import Session
+
+from app.orm import EPOCH, MICROSECOND, passage_rollups_table, passages_table, response_column
+from app.vocab import OUTPUT_NAMES, VERDICTS
+
+#: The summarised passage columns: each output's utilisation (1) and measured value (output
+#: unit), in this order (a histogram record names a quantity by its position here).
+QUANTITIES: tuple[str, ...] = tuple(response_column(o, k) for o in OUTPUT_NAMES
+                                    for k in ("utilisation", "measured"))
+#: Ratio of consecutive bin edges.
+GAMMA = 1.01
+LAYOUT_VERSION = 1
+ZERO_BIN = -32768
+_LOWEST, _HIGHEST = -32767, 32767
+_LOG_GAMMA = float(np.log(GAMMA))
+HOUR_US = 3_600_000_000
+#: Rows read at a time by :func:`rebuild`.
+_CHUNK = 50_000
+R = passage_rollups_table.c
+P = passages_table.c
+
+
+_COUNT = {1: "B", 2: "H", 4: "I"}
+_RECORDS = {w: np.dtype([("q", "u1"), ("k", "<i2"), ("c", f"<u{w}")]) for w in _COUNT}
+#: Upper edge of every bin, indexed by bin - ZERO_BIN (one table, so every path bins and
+#: bounds alike: libm's and numpy's pow differ in the last bit for some bins).
+_EDGES = np.power(GAMMA, np.arange(ZERO_BIN, _HIGHEST + 1, dtype=np.float64))
+_EDGES[0], _EDGES[-1] = 0.0, np.inf
+_EDGE = _EDGES.tolist()
+#: A histogram of one hour: count by (position in QUANTITIES, bin).
+Counts = dict[tuple[int, int], int]
+
+
+def upper_edges(bins: NDArray[np.int64]) -> NDArray[np.float64]:
+    """Upper edge of each bin: 0 for :data:`ZERO_BIN`, infinity for the highest bin."""
+    return _EDGES[bins - ZERO_BIN]
+
+
+def bin_of(value: float) -> int:
+    """The bin of a value: the k with ``edge(k - 1) < value <= edge(k)`` exactly (the
+    logarithm's rounding corrected against the edge table)."""
+    if value <= 0:
+        return ZERO_BIN
+    k = min(max(math.ceil(math.log(value) / _LOG_GAMMA), _LOWEST), _HIGHEST)
+    if value > _EDGE[k - ZERO_BIN]:
+        k += 1
+    elif value <= _EDGE[k - 1 - ZERO_BIN]:
+        k -= 1
+    return k
+
+
+def pack(counts: Counts) -> bytes:
+    """The blob of one hour's histograms (layout: the module docstring)."""
+    top = max(counts.values(), default=0)
+    width = 1 if top < 1 << 8 else 2 if top < 1 << 16 else 4
+    items = sorted(counts.items())
+    fmt = f"<BB{len(items) * ('Bh' + _COUNT[width])}"
+    return struct.pack(fmt, LAYOUT_VERSION, width, *(x for (q, k), c in items for x in (q, k, c)))
+
+
+def unpack(blob: bytes) -> Counts:
+    """Inverse of :func:`pack`.
+
+    Raises
+    ------
+    ValueError
+        A blob of an unknown layout version or count width.
+    """
+    if blob[0] != LAYOUT_VERSION or blob[1] not in _COUNT:
+        raise ValueError(f"passage rollup: unknown histogram layout {blob[:2]!r}")
+    return {(q, k): c for q, k, c in struct.iter_unpack(f"<Bh{_COUNT[blob[1]]}", blob[2:])}
+
+
+@dataclass
+class Histograms:
+    """Sparse histograms of several groups and quantities: one entry per (group, quantity,
+    bin) with its count, sorted by group, quantity and bin when made by :func:`merged`."""
+
+    group: NDArray[np.int64]
+    quantity: NDArray[np.int64]
+    bin: NDArray[np.int64]
+    count: NDArray[np.int64]
+
+    @staticmethod
+    def concat(parts: Sequence[Histograms]) -> Histograms:
+        """All entries of ``parts`` (not merged)."""
+        if not parts:
+            empty = np.zeros(0, np.int64)
+            return Histograms(empty, empty, empty, empty)
+        return Histograms(*(np.concatenate([getattr(p, f) for p in parts])
+                            for f in ("group", "quantity", "bin", "count")))
+
+    def merged(self) -> Histograms:
+        """Equal (group, quantity, bin) entries added up, in sorted order."""
+        key = (self.group << 24) | (self.quantity << 16) | (self.bin - ZERO_BIN)
+        unique, inverse = np.unique(key, return_inverse=True)
+        count = np.bincount(inverse, weights=self.count, minlength=len(unique))
+        return Histograms(unique >> 24, (unique >> 16) & 0xFF, (unique & 0xFFFF) + ZERO_BIN,
+                          count.astype(np.int64))
+
+    def p95(self) -> dict[tuple[int, int], float]:
+        """Per (group, quantity), the upper edge of the bin holding the nearest-rank 95th
+        percentile (the ceil(0.95 n)-th smallest of the n counted values)."""
+        m = self.merged()
+        if not len(m.count):
+            return {}
+        total = np.cumsum(m.count)
+        pair = (m.group << 8) | m.quantity
+        first = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])
+        base = np.r_[0, total][first]
+        last = np.r_[first[1:], len(pair)] - 1
+        n = total[last] - base
+        pos = np.searchsorted(total, base + (95 * n + 99) // 100, side="left")
+        edges = upper_edges(m.bin[pos])
+        return {(int(g), int(q)): float(e)
+                for g, q, e in zip(m.group[first], m.quantity[first], edges, strict=True)}
+
+    @staticmethod
+    def of(counts: Counts, group: int) -> Histograms:
+        """The histograms of one hour as entries of ``group``."""
+        keys = np.array(list(counts), np.int64).reshape(len(counts), 2)
+        return Histograms(np.full(len(counts), group, np.int64), keys[:, 0], keys[:, 1],
+                          np.array(list(counts.values()), np.int64))
+
+
+def parse(blobs: Sequence[bytes], groups: Sequence[int]) -> Histograms:
+    """The histograms of ``blobs``, the i-th counted in group ``groups[i]``.
+
+    Raises
+    ------
+    ValueError
+        A blob of an unknown layout version or count width.
+    """
+    by_layout: dict[bytes, list[int]] = {}
+    for i, b in enumerate(blobs):
+        by_layout.setdefault(b[:2], []).append(i)
+    parts = []
+    for header, members in by_layout.items():
+        if header[0] != LAYOUT_VERSION or header[1] not in _RECORDS:
+            raise ValueError(f"passage rollup: unknown histogram layout {header!r}")
+        dtype = _RECORDS[header[1]]
+        records = np.frombuffer(b"".join(blobs[i][2:] for i in members), dtype)
+        sizes = [(len(blobs[i]) - 2) // dtype.itemsize for i in members]
+        parts.append(Histograms(np.repeat(np.asarray([groups[i] for i in members], np.int64),
+                                          sizes),
+                                records["q"].astype(np.int64), records["k"].astype(np.int64),
+                                records["c"].astype(np.int64)))
+    return Histograms.concat(parts)
+
+
+def _when(micros: int) -> datetime:
+    return EPOCH + micros * MICROSECOND
+
+
+def _micros(value: datetime | int) -> int:
+    """µs since 1970 of a passage time (an aware datetime, a naive one in UTC, or µs)."""
+    if isinstance(value, datetime):
+        aware = value if value.tzinfo is not None else value.replace(tzinfo=UTC)
+        return (aware - EPOCH) // MICROSECOND
+    return int(value)
+
+
+@dataclass
+class Hour:
+    """The rollup of one bridge-hour: its counted columns (``passages``, ``n_<verdict>``,
+    ``n_<quantity>``, ``max_<quantity>``) and histograms."""
+
+    bridge_id: str
+    start_us: int
+    columns: dict[str, Any]
+    counts: Counts
+
+    def row(self) -> dict[str, Any]:
+        """The ``passage_rollups`` row."""
+        return {"bridge_id": self.bridge_id, "hour": _when(self.start_us),
+                **self.columns, "histograms": pack(self.counts)}
+
+
+def hours(rows: Iterable[Mapping[Any, Any]]) -> list[Hour]:
+    """The rollup of each (bridge, hour) of passage ``rows`` (mappings with ``bridge_id``,
+    ``passed_at``, ``verdict`` and the :data:`QUANTITIES` columns), in key order."""
+    found: dict[tuple[str, int], Hour] = {}
+    for row in rows:
+        key = (row["bridge_id"], _micros(row["passed_at"]) // HOUR_US * HOUR_US)
+        hour = found.get(key)
+        if hour is None:
+            hour = found[key] = Hour(*key, _zero(), {})
+        columns, counts = hour.columns, hour.counts
+        columns["passages"] += 1
+        columns[_VERDICT_COLUMN[row["verdict"]]] += 1
+        for i, (q, n_q, max_q) in enumerate(_QUANTITY_COLUMNS):
+            value = row[q]
+            if value is None:
+                continue
+            columns[n_q] += 1
+            if columns[max_q] is None or value > columns[max_q]:
+                columns[max_q] = value
+            k = (i, bin_of(value))
+            counts[k] = counts.get(k, 0) + 1
+    return [found[k] for k in sorted(found)]
+
+
+_VERDICT_COLUMN = {v: f"n_{v}" for v in VERDICTS}
+_QUANTITY_COLUMNS = [(q, f"n_{q}", f"max_{q}") for q in QUANTITIES]
+
+
+def _zero() -> dict[str, Any]:
+    return {"passages": 0, **{f"n_{v}": 0 for v in VERDICTS},
+            **{f"n_{q}": 0 for q in QUANTITIES}, **{f"max_{q}": None for q in QUANTITIES}}
+
+
+def merge(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
+    """Counted columns of two parts of one bucket together (counts added, maxima of both)."""
+    out = {k: a[k] + b[k] for k in ("passages", *_VERDICT_COLUMN.values())}
+    for _, n_q, max_q in _QUANTITY_COLUMNS:
+        out[n_q] = a[n_q] + b[n_q]
+        out[max_q] = b[max_q] if a[max_q] is None else a[max_q] if b[max_q] is None else max(
+            a[max_q], b[max_q])
+    return out
+
+
+# Statements built once: building and keying a statement costs more than running it here.
+_ONE = select(passage_rollups_table).where(R.bridge_id == bindparam("b"),
+                                           R.hour == bindparam("h"))
+_SOME = select(passage_rollups_table).where(
+    R.bridge_id == bindparam("b"), R.hour.in_(bindparam("hs", expanding=True))
+).order_by(R.hour)
+_LOCK = {_ONE: _ONE.with_for_update(), _SOME: _SOME.with_for_update()}
+_INSERT = insert(passage_rollups_table)
+_INSERT_EMPTY = postgresql.insert(passage_rollups_table).on_conflict_do_nothing(
+    index_elements=["bridge_id", "hour"])
+_UPDATE = update(passage_rollups_table).where(R.bridge_id == bindparam("b_bridge"),
+                                              R.hour == bindparam("b_hour"))
+
+
+def add(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None:
+    """Merge passage rows (as inserted: app.passage_codec.encode) into the rollups of their
+    hours, in the caller's transaction, after the rows were inserted.
+
+    Safe with several processes writing: on PostgreSQL a missing row is inserted empty
+    (``ON CONFLICT DO NOTHING``: never a unique violation), then the rows are locked
+    (``SELECT ... FOR UPDATE``) and updated, all in key order, so two writers cannot
+    deadlock; SQLite has one writer at a time and the caller's insert holds its write lock.
+    """
+    new = hours(rows)
+    postgres = conn.dialect.name == "postgresql"
+    if postgres:
+        conn.execute(_INSERT_EMPTY, [{"bridge_id": h.bridge_id, "hour": _when(h.start_us),
+                                      **_zero(), "histograms": pack({})} for h in new])
+    stored: dict[tuple[str, datetime], Any] = {}
+    for bridge_id in sorted({h.bridge_id for h in new}):
+        times = [_when(h.start_us) for h in new if h.bridge_id == bridge_id]
+        stmt, params = (_ONE, {"b": bridge_id, "h": times[0]}) if len(times) == 1 else (
+            _SOME, {"b": bridge_id, "hs": times})
+        for row in conn.execute(_LOCK[stmt] if postgres else stmt, params):
+            stored[(row.bridge_id, row.hour)] = row
+    fresh, changed = [], []
+    for h in new:
+        old = stored.get((h.bridge_id, _when(h.start_us)))
+        if old is None:
+            fresh.append(h.row())
+            continue
+        counts = unpack(old.histograms)
+        for k, c in h.counts.items():
+            counts[k] = counts.get(k, 0) + c
+        changed.append({"b_bridge": h.bridge_id, "b_hour": old.hour,
+                        **merge(old._mapping, h.columns), "histograms": pack(counts)})
+    if fresh:
+        conn.execute(_INSERT, fresh)
+    if changed:
+        conn.execute(_UPDATE, changed)
+
+
+def rebuild(conn: Connection | Session, bridge_id: str | None = None) -> int:
+    """Recompute the rollups of one bridge (or of all) from its stored passages; returns
+    the number of rollup rows written.
+
+    The rollups of the bridge are replaced, so hours whose passages were archived lose
+    theirs: for databases without archived passages (migration 0008, tests, benchmarks).
+    """
+    scope = [] if bridge_id is None else [R.bridge_id == bridge_id]
+    conn.execute(delete(passage_rollups_table).where(*scope))
+    wanted = [P.bridge_id, P.passed_at, P.verdict, *(P[q] for q in QUANTITIES)]
+    stmt = select(*wanted).order_by(P.bridge_id, P.passed_at)
+    if bridge_id is not None:
+        stmt = stmt.where(P.bridge_id == bridge_id)
+    written = 0
+    carry: list[Any] = []
+    result = conn.execute(stmt.execution_options(yield_per=_CHUNK))
+    for chunk in result.partitions(_CHUNK):
+        rows = carry + [r._mapping for r in chunk]
+        # the last hour may continue in the next chunk
+        last = (rows[-1]["bridge_id"], _micros(rows[-1]["passed_at"]) // HOUR_US)
+        cut = len(rows)
+        while cut and (rows[cut - 1]["bridge_id"],
+                       _micros(rows[cut - 1]["passed_at"]) // HOUR_US) == last:
+            cut -= 1
+        written += _write(conn, rows[:cut])
+        carry = rows[cut:]
+    return written + _write(conn, carry)
+
+
+def _write(conn: Connection | Session, rows: Sequence[Mapping[Any, Any]]) -> int:
+    found = hours(rows)
+    if found:
+        conn.execute(insert(passage_rollups_table), [h.row() for h in found])
+    return len(found)
+
+
+def stored(conn: Connection | Session, bridge_id: str | None = None) -> list[dict[str, Any]]:
+    """The rollup rows (of one bridge, or all) in key order, as mappings."""
+    stmt = select(passage_rollups_table).order_by(R.bridge_id, R.hour)
+    if bridge_id is not None:
+        stmt = stmt.where(R.bridge_id == bridge_id)
+    return [dict(r._mapping) for r in conn.execute(stmt)]
