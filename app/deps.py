@@ -20,8 +20,8 @@ from app.services.keys import ANONYMOUS, BOOTSTRAP_ADMIN, Principal
 from app.settings import Settings
 
 
-def get_runtime(request: Request) -> Runtime:
-    """The application's :class:`~app.runtime.Runtime`."""
+async def get_runtime(request: Request) -> Runtime:
+    """The application's :class:`~app.runtime.Runtime` (async: no thread-pool hop)."""
     runtime: Runtime = request.app.state.runtime
     return runtime
 

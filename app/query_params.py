@@ -49,8 +49,9 @@ def _route_dependant(request: Request) -> Dependant | None:
     return dependant if isinstance(dependant, Dependant) else None
 
 
-def refuse_unknown_query_parameters(request: Request) -> None:
-    """Raise :class:`InvalidInput` (422) naming each query parameter the route does not take.
+async def refuse_unknown_query_parameters(request: Request) -> None:
+    """Raise :class:`InvalidInput` (422) naming each query parameter the route does not take
+    (async: it only reads the request, so it runs on the event loop without a thread hop).
 
     Raises
     ------

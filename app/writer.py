@@ -97,6 +97,7 @@ class PassageWriter:
         self._monitor = monitor
         self._queue: queue.SimpleQueue[_Item | None] = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._run, name="passage-writer", daemon=True)
+        self._stored_contexts: set[int] = set()  # committed by this writer (never deleted)
         self.commits = 0
         self.metrics: WriterMetrics | None = None
         self.last_failure: str | None = None
@@ -152,12 +153,13 @@ class PassageWriter:
 
     def _commit(self, batch: list[_Item]) -> None:
         monitoring = [item.monitoring for item in batch if item.monitoring is not None]
+        contexts = {cid: body for item in batch for cid, body in item.contexts.items()
+                    if cid not in self._stored_contexts}
         started = time.perf_counter()
         try:
             with self._monitor.lock if monitoring else nullcontext():
                 with self._engine.begin() as conn:
-                    insert_contexts(conn, {cid: body for item in batch
-                                           for cid, body in item.contexts.items()})
+                    insert_contexts(conn, contexts)
                     conn.execute(insert(passages_table),
                                  [row for item in batch for row in item.rows])
                     passage_rollup.add(conn, [row for item in batch for row in item.rows])
@@ -165,6 +167,7 @@ class PassageWriter:
                 if staged is not None:
                     self._monitor.apply(staged)
             self.commits += 1
+            self._stored_contexts.update(contexts)
         except IntegrityError:
             self._observe_failure(started, "conflict", None)
             if len(batch) > 1:  # bisect: one conflicting request costs O(log n) commits

@@ -15,7 +15,7 @@ router = APIRouter(prefix="/health", tags=["health"], responses=error_responses(
 
 
 @router.get("/live")
-def live() -> dict[str, str]:
+async def live() -> dict[str, str]:
     """The process answers."""
     return {"status": "live"}
 

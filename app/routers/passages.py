@@ -6,9 +6,10 @@ from typing import Annotated
 
 from fastapi import APIRouter, Header, Path, Query
 from fastapi.concurrency import run_in_threadpool
-from fastapi.responses import JSONResponse, StreamingResponse
+from fastapi.responses import JSONResponse, Response, StreamingResponse
 
 from app.deps import IngestScope, ReadScope, RuntimeDep, SessionDep
+from app.passage_codec import page_json
 from app.schemas.common import UtcSafeDatetime, error_responses
 from app.schemas.passages import (
     PASSAGE_ID_PATTERN,
@@ -91,9 +92,13 @@ def list_passages(
     order: Annotated[ListOrder, Query(description=_ORDER)] = "asc",
     format: ListFormat | None = None,
     accept: Annotated[str | None, Header(include_in_schema=False)] = None,
-) -> JSONResponse | StreamingResponse:
+) -> Response:
     """Stored passages in storage order (``order``, oldest first by default); ``format=csv``
-    (or Accept: text/csv) streams all matches from ``cursor`` on."""
+    (or Accept: text/csv) streams all matches from ``cursor`` on.
+
+    Each item has the acknowledged answer's keys and values, float for float; the text of a
+    number may differ (``1e-05`` is written ``0.00001``): GET /v1/passages/{id} gives the
+    acknowledged bytes."""
     if format == "csv" or (format is None and accept is not None and "text/csv" in accept):
         lines = service.csv_lines(rt, bridge_id, since, until, verdict, cursor, order,
                                   governing_criterion)
@@ -104,7 +109,8 @@ def list_passages(
         )
     items, next_cursor = service.page(session, bridge_id, since, until, verdict, cursor, limit,
                                       order, governing_criterion)
-    return JSONResponse({"items": items, "next_cursor": next_cursor})
+    return Response(page_json({"items": items, "next_cursor": next_cursor}),
+                    media_type="application/json")
 
 
 @router.get("/{passage_id}", response_model=PassageOut, dependencies=[ReadScope],

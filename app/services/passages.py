@@ -58,6 +58,10 @@ async def record(rt: Runtime, reqs: Sequence[PassageIn]) -> tuple[list[dict[str,
     the stored answer; with a different body the whole call fails. The evaluation runs in
     the thread pool (a 1000-passage batch takes some 100 ms of CPU), never on the event loop.
 
+    A single passage is stored optimistically: its key is looked up only once the insert
+    collides (a retry is rare and costs one evaluation more; the lookup would cost every
+    other request a query). A batch looks its keys up first, in one query.
+
     Raises
     ------
     Conflict
@@ -75,9 +79,10 @@ async def record(rt: Runtime, reqs: Sequence[PassageIn]) -> tuple[list[dict[str,
     bridges = [rt.bridge(r.bridge_id) for r in reqs]
     models = [rt.models.get(r.bridge_id) for r in reqs]
     hashes: list[str] | None = None
-    for _ in range(_MAX_ATTEMPTS):
+    for attempt in range(_MAX_ATTEMPTS):
         hashes, answers, rows, contexts, batch = await run_in_threadpool(
-            _prepare, rt, reqs, bridges, models, keys, hashes
+            _prepare, rt, reqs, bridges, models, keys if attempt or len(reqs) > 1 else [],
+            hashes,
         )
         if not rows:
             return answers, len(reqs)

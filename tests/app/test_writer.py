@@ -68,3 +68,37 @@ def test_stop_drains_the_queue(database_url: str, n: int) -> None:
     asyncio.run(scenario())
     writer.stop()
     assert writer.commits >= 1, "queued rows committed before the thread stopped"
+
+
+def test_a_context_is_inserted_once_per_writer_and_a_failed_commit_forgets_it(
+        database_url: str) -> None:
+    """The writer skips contexts it committed itself (a context is never deleted); those of a
+    rolled-back commit are inserted again by the next one."""
+    from sqlalchemy import event
+
+    from app.orm import passage_contexts_table
+
+    migrate(database_url)
+    engine = make_engine(database_url)
+    first = PassageWriter(engine, max_rows=500, monitor=Monitor(engine, CusumParams()))
+    first.start()
+    asyncio.run(write(first, 0, "a"))
+    first.stop()
+    inserts: list[str] = []
+
+    @event.listens_for(engine, "before_cursor_execute")
+    def seen(_conn: object, _cursor: object, statement: str, *_: object) -> None:
+        if statement.lstrip().upper().startswith("INSERT INTO PASSAGE_CONTEXTS"):
+            inserts.append(statement)
+
+    writer = PassageWriter(engine, max_rows=500, monitor=Monitor(engine, CusumParams()))
+    writer.start()
+    with pytest.raises(DuplicatePassage):  # key "a" is stored: rolled back
+        asyncio.run(write(writer, 1, "a"))
+    for i in (2, 3, 4):
+        asyncio.run(write(writer, i))
+    writer.stop()
+    assert len(inserts) == 2, inserts  # the rolled-back commit's and the next one's only
+    with engine.connect() as conn:
+        assert conn.scalar(select(func.count()).select_from(passage_contexts_table)) == 1
+        assert conn.scalar(select(func.count()).select_from(passages_table)) == 4
