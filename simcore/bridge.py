@@ -256,10 +256,10 @@ class BridgeModel:
         n, ddn, lin = n * scale, ddn * scale, lin * scale
         if table is None:
             table = self.element_table(shapes)
-        rows = table[elem]  # (..., 10, k)
 
         def combine(weights: np.ndarray, block: slice) -> np.ndarray:
-            return np.einsum("...j,...jk->...k", weights, rows[..., block, :])
+            # gathers only the rows of the block: (..., 4 or 2, k) per point
+            return np.einsum("...j,...jk->...k", weights, table[elem, block])
 
         return PointShapes(w=combine(n, slice(4, 8)), w_xx=combine(ddn, slice(4, 8)),
                            v=combine(n, slice(0, 4)), theta=combine(lin, slice(8, 10)))

@@ -9,7 +9,8 @@ A solver (moving force, sprung mass, car31) needs the same steps on the bridge s
 3. :func:`generalized_force` - the generalised force of wheel forces at those points;
 4. :func:`integrate_bridge` - the Newmark response of the bridge to that force;
 5. :func:`rail_motion` - bridge motion at the wheels (what the vehicle sees);
-6. :func:`midspan_histories` - mid-span displacements and the filtered deck acceleration.
+6. :func:`midspan_histories` - mid-span displacements and the filtered deck acceleration
+   (:func:`midspan_displacement` - the vertical displacement alone, for the iterations).
 
 Signs follow :mod:`simcore.bridge`: vertical displacement and vertical forces downward
 positive; a vertical force :math:`P` at lateral offset :math:`e` does virtual work
@@ -21,12 +22,12 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 import scipy.signal
 
-from simcore.bridge import DOFS_PER_NODE, DV, DW, BridgeModel, PointShapes, T, V, W, hermite
+from simcore.bridge import BridgeModel, PointShapes, hermite
 from simcore.newmark import NewmarkResult, newmark_lti, newmark_modal
 
 logger = logging.getLogger(__name__)
@@ -62,6 +63,11 @@ class BridgeBasis:
     def size(self) -> int:
         """Number of generalised coordinates."""
         return int(self.shapes.shape[1])
+
+    @cached_property
+    def element_table(self) -> np.ndarray:
+        """:meth:`BridgeModel.element_table` of the basis, ``(n_elements, 10, n_basis)``."""
+        return self.bridge.element_table(self.shapes)
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Generalised (mass, damping, stiffness) matrices."""
@@ -132,26 +138,32 @@ class WheelPaths:
     shapes: PointShapes  #: w, w_xx, v, theta per unit generalised coordinate
 
     @cached_property
+    def flat_index(self) -> np.ndarray:
+        """Flat indices of the on-bridge points in the ``(n_steps, n_wheels)`` grid."""
+        return self.step_index * self.on.shape[1] + self.wheel_index
+
+    def grid(self, values: np.ndarray) -> np.ndarray:
+        """An ``(n_on,)`` array of on-bridge values on the ``(n_steps, n_wheels)`` grid,
+        zero off the bridge."""
+        out = np.zeros(self.on.size)
+        out[self.flat_index] = values
+        return out.reshape(self.on.shape)
+
+    @cached_property
     def slopes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact x-derivatives (dw/dx, dv/dx, dtheta/dx) at the on-bridge points [1/m]."""
-        bridge, shapes = self.basis.bridge, self.basis.shapes
-        x = self.x_m[self.on]
+        bridge = self.basis.bridge
+        x = self.x_m.reshape(-1)[self.flat_index]
         le = bridge.element_length_m
         elem = np.clip(np.floor(x / le).astype(int), 0, bridge.n_elements - 1)
         _, dn, _ = hermite(x / le - elem, le)
-        padded = np.zeros((bridge.n_dofs_total, shapes.shape[1]))
-        padded[bridge.free_dofs] = shapes
-        base = elem * DOFS_PER_NODE
-        nxt = base + DOFS_PER_NODE
+        table = self.basis.element_table  # rows v1, v1', v2, v2', w1, w1', w2, w2', th1, th2
 
-        def gather(d: int, dd: int) -> np.ndarray:
-            rows = (base + d, base + dd, nxt + d, nxt + dd)
-            out = np.zeros((x.size, shapes.shape[1]))
-            for k, r in enumerate(rows):
-                out += dn[:, k, None] * padded[r]
-            return out
+        def gather(block: slice) -> np.ndarray:
+            return np.einsum("ij,ijk->ik", dn, table[elem, block])
 
-        return gather(W, DW), gather(V, DV), (padded[nxt + T] - padded[base + T]) / le
+        return (gather(slice(4, 8)), gather(slice(0, 4)),
+                (table[elem, 9] - table[elem, 8]) / le)
 
 
 def wheel_paths(basis: BridgeBasis, x_m: np.ndarray) -> WheelPaths:
@@ -161,7 +173,7 @@ def wheel_paths(basis: BridgeBasis, x_m: np.ndarray) -> WheelPaths:
         raise ValueError(f"x_m must be (n_steps, n_wheels), got shape {x.shape}")
     on = (x >= 0.0) & (x <= basis.bridge.config.span_m)
     step_index, wheel_index = np.nonzero(on)
-    shapes = basis.bridge.fields_at(x[on], basis.shapes)
+    shapes = basis.bridge.fields_at(x[on], basis.shapes, basis.element_table)
     return WheelPaths(basis, x, on, step_index, wheel_index, shapes)
 
 
@@ -170,7 +182,7 @@ def _on(paths: WheelPaths, values: np.ndarray, name: str) -> np.ndarray:
     arr = np.asarray(values, dtype=float)
     if arr.shape != paths.on.shape:
         raise ValueError(f"{name} has shape {arr.shape}, expected {paths.on.shape}")
-    return arr[paths.step_index, paths.wheel_index]
+    return arr.reshape(-1)[paths.flat_index]
 
 
 def _per_wheel(paths: WheelPaths, values: np.ndarray | float, name: str) -> np.ndarray:
@@ -212,16 +224,18 @@ def generalized_force(
     """
     s = paths.shapes
     contrib = np.zeros_like(s.w)
+    torsion = np.zeros(s.w.shape[0])  # coefficient of phi_theta at every point
     if vertical_n is not None:
         p = _on(paths, vertical_n, "vertical_n")
-        e = _per_wheel(paths, eccentricity_m, "eccentricity_m")
-        contrib += p[:, None] * s.w + (p * e)[:, None] * s.theta
+        contrib += p[:, None] * s.w
+        torsion += p * _per_wheel(paths, eccentricity_m, "eccentricity_m")
     if lateral_n is not None:
         h = _on(paths, lateral_n, "lateral_n")
-        contrib += h[:, None] * (s.v + rail_height_m * s.theta)
+        contrib += h[:, None] * s.v
+        torsion += rail_height_m * h
     if torque_n_m is not None:
-        t = _on(paths, torque_n_m, "torque_n_m")
-        contrib += t[:, None] * s.theta
+        torsion += _on(paths, torque_n_m, "torque_n_m")
+    contrib += torsion[:, None] * s.theta
     out = np.zeros((paths.on.shape[0], basis.size))
     if contrib.shape[0]:
         # np.nonzero is step-major: each step's points are contiguous, so sum segments
@@ -284,13 +298,7 @@ def rail_motion(
     lat = dot(s.v, q) + rail_height_m * th
     lat_d = dot(s.v, qd) + speed_m_s * dot(v_x, q) + rail_height_m * th_d
 
-    def grid(values: np.ndarray) -> np.ndarray:
-        out = np.zeros(paths.on.shape)
-        out[paths.on] = values
-        return out
-
-    return RailMotion(grid(w), grid(w_d), grid(w_dd), grid(lat), grid(lat_d), grid(th),
-                      grid(th_d))
+    return RailMotion(*(paths.grid(a) for a in (w, w_d, w_dd, lat, lat_d, th, th_d)))
 
 
 @dataclass(frozen=True)
@@ -321,8 +329,25 @@ def lowpass(signal: np.ndarray, dt: float, cutoff_hz: float, *, order: int = FIL
         logger.warning("low-pass at %.1f Hz skipped (Nyquist %.1f Hz, %d samples)",
                        cutoff_hz, nyquist, x.shape[0])
         return x.copy()
-    sos = scipy.signal.butter(order, cutoff_hz / nyquist, output="sos")
-    return scipy.signal.sosfiltfilt(sos, x, axis=0)
+    # time last and contiguous: sosfiltfilt works on that layout (along axis 0 it copies the
+    # transposed data several times); every column is filtered on its own either way
+    by_column = np.ascontiguousarray(np.moveaxis(x, 0, -1))
+    sos = _butter_sos(order, cutoff_hz / nyquist).copy()
+    return np.moveaxis(scipy.signal.sosfiltfilt(sos, by_column, axis=-1), -1, 0)
+
+
+@lru_cache(maxsize=64)
+def _butter_sos(order: int, wn: float) -> np.ndarray:
+    """Second-order sections of the Butterworth low-pass (the design costs more than a
+    short filter run, and a passage filters with the same few designs); callers copy it."""
+    return scipy.signal.butter(order, wn, output="sos")
+
+
+def midspan_displacement(basis: BridgeBasis, response: NewmarkResult) -> np.ndarray:
+    """Mid-span vertical displacement of the girder axis [m], ``(n_steps,)`` (the
+    ``displacement_m`` of :func:`midspan_histories`, without its other histories)."""
+    w_row = basis.bridge.midspan_rows()[0]
+    return response.displacement @ (w_row @ basis.shapes)
 
 
 def midspan_histories(

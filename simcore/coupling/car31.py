@@ -39,7 +39,7 @@ from simcore.bridge import BridgeModel
 from simcore.config import PassageConfig
 from simcore.coupling.bridge_response import (
     integrate_bridge,
-    midspan_histories,
+    midspan_displacement,
     rail_motion,
 )
 from simcore.coupling.car31_coupled import solve_car31_coupled
@@ -58,15 +58,15 @@ from simcore.errors import ConvergenceError
 from simcore.result import PassageResult
 
 
-def force_change(new: WheelForces, old: WheelForces, on: np.ndarray,
+def force_change(new: np.ndarray, old: np.ndarray, on: np.ndarray,
                  geometry: tuple[float, float, float], p0: np.ndarray) -> float:
     """Largest relative change of the dynamic part of any wheelset's lateral, vertical or
     torsional bridge load (module doc, step 4).
 
     Parameters
     ----------
-    new, old : WheelForces
-        Wheel forces of this and the previous iteration.
+    new, old : (3, n_steps, n_wheelsets) arrays
+        Bridge loads (:meth:`WheelForces.components`) of this and the previous iteration.
     on : (n_steps, n_wheelsets) bool array
         Where each wheelset is on the bridge.
     geometry : (float, float, float)
@@ -76,8 +76,7 @@ def force_change(new: WheelForces, old: WheelForces, on: np.ndarray,
     """
     static = WheelForces(p0, p0, np.zeros_like(p0), np.zeros_like(p0)).components(*geometry)
     axle = 2.0 * p0[None, :] * np.array([1.0, 1.0, geometry[1]])[:, None]
-    return dynamic_force_change(new.components(*geometry), old.components(*geometry),
-                                static[:, None, :], on, DYNAMIC_FORCE_FLOOR * axle)
+    return dynamic_force_change(new, old, static[:, None, :], on, DYNAMIC_FORCE_FLOOR * axle)
 
 
 def solve_car31_iterative(
@@ -124,13 +123,14 @@ def solve_car31_iterative(
     rigid = car_response(train, irregularity_inputs(config, layout, track), dt, beta, gamma)
     vehicle = rigid
     forces = global_forces(vehicle, layout, p0)
+    loads = forces.components(*geometry)
     runs: list[np.ndarray] = []
     residuals: list[float] = []
     converged = False
     while True:
         response = integrate_bridge(basis, bridge_force(basis, paths, forces, geometry), dt,
                                     beta=beta, gamma=gamma)
-        runs.append(midspan_histories(basis, response, eccentricity_m=e).displacement_m)
+        runs.append(midspan_displacement(basis, response))
         if converged:
             break
         if len(runs) >= sc.max_iterations:
@@ -144,9 +144,11 @@ def solve_car31_iterative(
         vehicle = rigid + car_response(train, moved, dt, beta, gamma).shifted(
             layout.window_start, layout.n_local)
         new = global_forces(vehicle, layout, p0)
-        residuals.append(force_change(new, forces, paths.on, geometry, p0))
+        new_loads = new.components(*geometry)
+        residuals.append(force_change(new_loads, loads, paths.on, geometry, p0))
         converged = residuals[-1] < sc.tolerance
         forces = new if relaxation == 1.0 else _relax(new, forces, relaxation)
+        loads = new_loads if relaxation == 1.0 else forces.components(*geometry)
     return build_result(
         config, basis, response, layout, train, vehicle, forces, track,
         converged=converged, iterations=len(runs), residuals=tuple(residuals),

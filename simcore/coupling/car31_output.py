@@ -68,19 +68,22 @@ def vehicle_indices(vehicle: CarResponse, p0: np.ndarray, layout: TimeLayout, sp
     static wheel load of every wheelset ``(n_wheelsets,)``.
     """
     p0_cars = p0.reshape(-1, WHEELSETS_PER_CAR)
-    on = ((layout.local_x_m >= 0.0) & (layout.local_x_m <= span_m))[:, None, :]
+    on_local = (layout.local_x_m >= 0.0) & (layout.local_x_m <= span_m)
+    # the maxima only look at the steps with a wheelset on the bridge (the filters see all)
+    rows = np.flatnonzero(on_local.any(axis=1))
+    at = slice(rows[0], rows[-1] + 1) if rows.size else slice(None)
+    on = on_local[at, None, :]
     raw_p = (p0_cars + vehicle.dp_left, p0_cars + vehicle.dp_right)
     raw_h = (vehicle.h_left, vehicle.h_right)
-    raw_unloading, raw_derail = _wheel_indices(raw_p, raw_h, on, p0_cars)
+    raw_unloading, raw_derail = _wheel_indices((raw_p[0][at], raw_p[1][at]),
+                                               (raw_h[0][at], raw_h[1][at]), on, p0_cars)
     if wheel_force_cutoff_hz is None:
         unloading, derail = raw_unloading, raw_derail
-    else:
-        def filt(pair: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-            return (lowpass(pair[0], layout.dt_s, wheel_force_cutoff_hz),
-                    lowpass(pair[1], layout.dt_s, wheel_force_cutoff_hz))
-
-        unloading, derail = _wheel_indices(filt(raw_p), filt(raw_h), on, p0_cars)
-    floor = lowpass(vehicle.floor, layout.dt_s, cutoff_hz)
+    else:  # one filter run for the four force histories (columns are filtered independently)
+        filtered = lowpass(np.stack(raw_p + raw_h, axis=-1), layout.dt_s, wheel_force_cutoff_hz)
+        p_left, p_right, h_left, h_right = np.moveaxis(filtered[at], -1, 0)
+        unloading, derail = _wheel_indices((p_left, p_right), (h_left, h_right), on, p0_cars)
+    floor = lowpass(vehicle.floor, layout.dt_s, cutoff_hz)[at]
     car_on = np.any(on[:, 0, :], axis=1)
     acc = np.where(car_on[:, None, None], np.abs(floor), 0.0)
     return {"max_wheel_unloading_rate": unloading,
@@ -89,7 +92,8 @@ def vehicle_indices(vehicle: CarResponse, p0: np.ndarray, layout: TimeLayout, sp
             "max_derailment_coefficient_unfiltered": raw_derail,
             "max_carbody_vertical_acceleration_m_s2": float(acc[..., :2].max()),
             "max_carbody_lateral_acceleration_m_s2": float(acc[..., 2:].max()),
-            "min_wheel_load_n": float(min(np.min(np.where(on, pk, np.inf)) for pk in raw_p))}
+            "min_wheel_load_n": float(min(np.min(np.where(on, pk[at], np.inf))
+                                          for pk in raw_p))}
 
 
 def build_result(

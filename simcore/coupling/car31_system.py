@@ -190,9 +190,7 @@ def torsion_acceleration(paths: WheelPaths, response: NewmarkResult, speed_m_s: 
     theta_x = paths.slopes[2]
     values = (np.einsum("ik,ik->i", paths.shapes.theta, response.acceleration[i])
               + 2 * speed_m_s * np.einsum("ik,ik->i", theta_x, response.velocity[i]))
-    out = np.zeros(paths.on.shape)
-    out[paths.on] = values
-    return out
+    return paths.grid(values)
 
 
 @dataclass(frozen=True)
@@ -247,14 +245,22 @@ def car_outputs(car: Car31, u: np.ndarray, ud: np.ndarray, udd: np.ndarray, yd: 
     """Dynamic wheel loads (left, right), lateral rail forces (left, right) and floor
     accelerations of one car from its inputs ``(n, 8[, b])`` and states ``(n, 23[, b])``."""
     cm = car.contact_matrices
-    lam = (cm["m_pp"] @ udd + cm["c_pi"] @ xd + cm["k_pi"] @ x + cm["c_pp"] @ ud
-           + cm["k_pp"] @ u)
+    lam = (_apply(cm["m_pp"], udd) + _apply(cm["c_pi"], xd) + _apply(cm["k_pi"], x)
+           + _apply(cm["c_pp"], ud) + _apply(cm["k_pp"], u))
     b0 = car.params.half_contact_distance_m
     lz, lphi = lam[:, 0::2], lam[:, 1::2]
     lat_v, lat_r = car.lateral_force_matrices
-    fy = lat_v @ xd + lat_r @ yd  # creep force on the wheels
+    fy = _apply(lat_v, xd) + _apply(lat_r, yd)  # creep force on the wheels
     return (-0.5 * lz + lphi / (2 * b0), -0.5 * lz - lphi / (2 * b0), -fy[:, 0::2],
-            -fy[:, 1::2], car.floor_rows @ xdd)
+            -fy[:, 1::2], _apply(car.floor_rows, xdd))
+
+
+def _apply(matrix: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """``matrix @ a[t]`` for every step of an (n, k) or (n, k, batch) array, as one BLAS
+    product (a stacked ``matmul`` of small matrices loops over the steps)."""
+    if a.ndim == 2:
+        return a @ matrix.T
+    return np.moveaxis(np.tensordot(matrix, a, axes=([1], [1])), 0, 1)
 
 
 def car_groups(train: Train31) -> dict[Car31, list[int]]:
@@ -280,7 +286,7 @@ def car_response(train: Train31, inputs: RailInputs, dt: float, beta: float, gam
         u, ud, udd, yd = (np.moveaxis(a[:, cols], 1, -1) for a in (
             inputs.u, inputs.u_dot, inputs.u_ddot, inputs.y_dot))  # (n, 8, batch)
         k_ip, c_ip, b_i = car.input_matrices
-        force = -(k_ip @ u) - c_ip @ ud + b_i @ yd
+        force = -_apply(k_ip, u) - _apply(c_ip, ud) + _apply(b_i, yd)
         x, xd, xdd = integrate_car(car, force, dt, beta, gamma)
         values = car_outputs(car, u, ud, udd, yd, x, xd, xdd)
         for part, value in zip(parts, values, strict=True):

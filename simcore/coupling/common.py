@@ -65,9 +65,19 @@ def dynamic_force_change(
     """
     if not on.any():
         return 0.0
-    change = np.where(on, np.abs(new - old), 0.0).max(axis=-2)
-    dynamic = np.where(on, np.abs(new - static), 0.0).max(axis=-2)
-    return float(np.max(change / np.maximum(dynamic, floor)))
+    # the on-bridge points wheel by wheel: each wheel's points are one segment, so its maxima
+    # are segment reductions over the gathered points (wheels never on the bridge drop out)
+    wheel, step = np.nonzero(on.T)
+    first = np.flatnonzero(np.diff(wheel, prepend=-1))
+
+    def peak(a: np.ndarray) -> np.ndarray:
+        return np.maximum.reduceat(np.abs(a), first, axis=-1)
+
+    at_new = new[..., step, wheel]
+    change = peak(at_new - old[..., step, wheel])
+    dynamic = peak(at_new - np.broadcast_to(static, new.shape)[..., step, wheel])
+    scale = np.broadcast_to(floor, new.shape[:-2] + on.shape[-1:])[..., wheel[first]]
+    return float(np.max(change / np.maximum(dynamic, scale)))
 
 
 def default_tail_s(basis: BridgeBasis) -> float:

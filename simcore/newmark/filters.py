@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.linalg
@@ -150,17 +151,18 @@ def newmark_modal(
         num_v = np.array([lk1[1], a[1, 0] * lk1[0] + lk0[1] - a[0, 0] * lk1[1],
                           a[1, 0] * lk0[0] - a[0, 0] * lk0[1]])
         pk = p[:, k]
+        u[:, k] = scipy.signal.lfilter(num_u, den, pk, axis=0)
+        v[:, k] = scipy.signal.lfilter(num_v, den, pk, axis=0)
         e0u = u0[k] - lk1[0] * pk[0]
         e0v = v0[k] - lk1[1] * pk[0]
-        free_u = scipy.signal.lfilter([1.0, -a[1, 1]], den, impulse)
-        free_uv = scipy.signal.lfilter([0.0, a[0, 1]], den, impulse)
-        free_vu = scipy.signal.lfilter([0.0, a[1, 0]], den, impulse)
-        free_v = scipy.signal.lfilter([1.0, -a[0, 0]], den, impulse)
-        shape = (-1,) + (1,) * (p.ndim - 2)
-        u[:, k] = (scipy.signal.lfilter(num_u, den, pk, axis=0)
-                   + free_u.reshape(shape) * e0u + free_uv.reshape(shape) * e0v)
-        v[:, k] = (scipy.signal.lfilter(num_v, den, pk, axis=0)
-                   + free_vu.reshape(shape) * e0u + free_v.reshape(shape) * e0v)
+        if np.any(e0u != 0.0) or np.any(e0v != 0.0):  # else no free response (at rest)
+            free_u = scipy.signal.lfilter([1.0, -a[1, 1]], den, impulse)
+            free_uv = scipy.signal.lfilter([0.0, a[0, 1]], den, impulse)
+            free_vu = scipy.signal.lfilter([0.0, a[1, 0]], den, impulse)
+            free_v = scipy.signal.lfilter([1.0, -a[0, 0]], den, impulse)
+            shape = (-1,) + (1,) * (p.ndim - 2)
+            u[:, k] += free_u.reshape(shape) * e0u + free_uv.reshape(shape) * e0v
+            v[:, k] += free_vu.reshape(shape) * e0u + free_v.reshape(shape) * e0v
     wb = w.reshape((1, -1) + (1,) * (p.ndim - 2))
     zb = z.reshape(wb.shape)
     acc = p - 2.0 * zb * wb * v - wb**2 * u
@@ -259,14 +261,18 @@ def newmark_lti(
     x0v = initial("v0", v0, f.shape[1:])
     cond: float | None = None
     if method != "loop":
-        a_mat, l1, l0 = _lti_operators(m, c, k, dt, beta, gamma)
-        lam, vec = np.linalg.eig(a_mat)
-        cond = float(np.linalg.cond(vec))
+        eigen = _eigen_system(m.tobytes(), c.tobytes(), k.tobytes(), n, float(dt),
+                              float(beta), float(gamma))
+        cond = eigen.condition_number
         if cond <= MAX_EIGENVECTOR_CONDITION or method == "eigen":
-            u, v = _eigen_filter(lam, vec, l1, l0, f, np.concatenate([x0u, x0v], axis=0), n)
-            acc = _accelerations(m, c, k, f, u, v)
+            by_dof = _by_dof(f)
+            n_batch = by_dof.shape[1] // f.shape[0]
+            x0 = np.concatenate([x0u, x0v], axis=0).reshape(2 * n, n_batch)
+            x = _eigen_filter(eigen, by_dof, x0, n_batch)
+            acc = _accelerations(m, c, k, by_dof, x[:n], x[n:])
             logger.debug("newmark_lti: eigen path, %d dofs, cond=%.3g", n, cond)
-            return NewmarkResult(u, v, acc, dt, beta, gamma, "eigen-iir", cond)
+            return NewmarkResult(_by_step(x[:n], f.shape), _by_step(x[n:], f.shape),
+                                 _by_step(acc, f.shape), dt, beta, gamma, "eigen-iir", cond)
         logger.warning("newmark_lti: eigenvector condition %.3g > %.3g, using the step loop",
                        cond, MAX_EIGENVECTOR_CONDITION)
     stepper = NewmarkStepper(dt, beta=beta, gamma=gamma)
@@ -274,36 +280,104 @@ def newmark_lti(
     return NewmarkResult(u, v, acc, dt, beta, gamma, "step-loop", cond)
 
 
-def _apply(matrix: np.ndarray, history: np.ndarray) -> np.ndarray:
-    """``matrix @ history[t]`` for every t; ``history`` is (n_steps, n[, n_batch])."""
-    return history @ matrix.T if history.ndim == 2 else matrix @ history
+def apply_matrix(matrix: np.ndarray, history: np.ndarray) -> np.ndarray:
+    """``matrix @ history[t]`` for every t; ``history`` is (n_steps, n[, n_batch]).
+
+    One BLAS product over all steps (a stacked ``matmul`` of small matrices runs a loop per
+    step); a batched result is a ``(n_steps, m, n_batch)`` view of a ``(m, n_steps, n_batch)``
+    array, so ``out[:, j]`` is contiguous.
+    """
+    if history.ndim == 2:
+        return history @ matrix.T
+    return np.moveaxis(np.tensordot(matrix, history, axes=([1], [1])), 0, 1)
 
 
-def _eigen_filter(
-    lam: np.ndarray, vec: np.ndarray, l1: np.ndarray, l0: np.ndarray, f: np.ndarray,
-    x0: np.ndarray, n: int,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Run every eigen-component of the (u, v) recurrence as a first-order IIR filter."""
+def _by_dof(history: np.ndarray) -> np.ndarray:
+    """(n_steps, n[, n_batch]) -> contiguous (n, n_steps * n_batch), step-major columns."""
+    steps = history.reshape(history.shape[:2] + (-1,))
+    return np.ascontiguousarray(np.moveaxis(steps, 1, 0)).reshape(history.shape[1], -1)
+
+
+def _by_step(by_dof: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """Inverse of :func:`_by_dof`: a ``shape`` view of a (n, n_steps * n_batch) array."""
+    n = by_dof.shape[0]
+    return np.moveaxis(by_dof.reshape((n, shape[0], -1)), 0, 1).reshape(shape)
+
+
+@dataclass(frozen=True)
+class _EigenSystem:
+    """The diagonalised recurrence of :func:`newmark_lti`, reduced to one component of each
+    complex-conjugate pair (see :func:`_eigen_filter`)."""
+
+    lam: np.ndarray  #: (k,) kept eigenvalues of A
+    vinv: np.ndarray  #: (k, 2n) their rows of V^-1 (initial state -> components)
+    b1: tuple[np.ndarray, np.ndarray]  #: real, imaginary part of V^-1 L1, kept rows
+    b0: tuple[np.ndarray, np.ndarray]  #: real, imaginary part of V^-1 L0, kept rows
+    w: tuple[np.ndarray, np.ndarray]  #: real, imaginary part of V, kept columns, pairs x 2
+    condition_number: float  #: kappa(V)
+
+
+@lru_cache(maxsize=16)
+def _eigen_system(mass: bytes, damping: bytes, stiffness: bytes, n: int, dt: float,
+                  beta: float, gamma: float) -> _EigenSystem:
+    """Eigen-decomposition of the Newmark recurrence of ``(M, C, K)`` (given as the bytes of
+    (n, n) float arrays, so that it is cached: a staggered iteration integrates the same
+    system again and again).
+
+    ``A`` is real, so its complex eigenpairs are conjugate and so are their components: each
+    pair keeps the one with positive imaginary part, counted twice in the real part of
+    :math:`x = V y`.
+    """
+    m, c, k = (np.frombuffer(b, dtype=float).reshape(n, n) for b in (mass, damping, stiffness))
+    a_mat, l1, l0 = _lti_operators(m, c, k, dt, beta, gamma)
+    lam, vec = np.linalg.eig(a_mat)
+    cond = float(np.linalg.cond(vec))
     vinv = np.linalg.inv(vec)
-    b1, b0 = vinv @ l1, vinv @ l0
-    g = _apply(b1, f[1:]) + _apply(b0, f[:-1])
-    y0 = vinv @ x0
-    y = np.empty((f.shape[0], 2 * n) + f.shape[2:], dtype=complex)
-    y[0] = y0
-    for j in range(2 * n):
-        zi = (lam[j] * y0[j])[None, ...]
-        y[1:, j], _ = scipy.signal.lfilter([1.0], [1.0, -lam[j]], g[:, j], axis=0, zi=zi)
-    x = _apply(vec, y).real
-    return x[:, :n], x[:, n:]
+    if np.count_nonzero(lam.imag > 0.0) == np.count_nonzero(lam.imag < 0.0):
+        keep = lam.imag >= 0.0
+        weight = np.where(lam.imag > 0.0, 2.0, 1.0)[keep]
+    else:  # unpaired (cannot happen for a real A): keep every component
+        keep = np.ones(lam.shape, dtype=bool)
+        weight = np.ones(lam.shape)
+    vinv = vinv[keep]
+    b1, b0, w = vinv @ l1, vinv @ l0, vec[:, keep] * weight
+
+    def parts(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag)
+
+    return _EigenSystem(lam[keep], vinv, parts(b1), parts(b0), parts(w), cond)
 
 
-def _accelerations(
-    m: np.ndarray, c: np.ndarray, k: np.ndarray, f: np.ndarray, u: np.ndarray, v: np.ndarray
-) -> np.ndarray:
-    """a = M^-1 (f - C v - K u) at every step, from the equation of motion."""
-    rhs = f - _apply(c, v) - _apply(k, u)
-    m_cho = scipy.linalg.cho_factor(m)
-    moved = np.moveaxis(rhs, 1, 0).reshape(m.shape[0], -1)
-    sol = scipy.linalg.cho_solve(m_cho, moved)
-    return np.moveaxis(sol.reshape((m.shape[0], rhs.shape[0]) + rhs.shape[2:]), 0, 1)
+def _eigen_filter(eigen: _EigenSystem, force: np.ndarray, x0: np.ndarray, n_batch: int
+                  ) -> np.ndarray:
+    """Run the kept eigen-components of the (u, v) recurrence as first-order IIR filters.
 
+    ``force`` is :func:`_by_dof` of the load, ``x0`` the initial state ``(2n, n_batch)``;
+    returns the state ``(2n, n_steps * n_batch)``. Products with the complex matrices are
+    split into real BLAS products.
+    """
+    now, before = force[:, n_batch:], force[:, :-n_batch]
+    g_re = eigen.b1[0] @ now + eigen.b0[0] @ before
+    g_im = eigen.b1[1] @ now + eigen.b0[1] @ before
+    lam = eigen.lam
+    y0 = eigen.vinv @ x0
+    n_steps = force.shape[1] // n_batch
+    y_re = np.empty((lam.size, n_steps, n_batch))
+    y_im = np.empty_like(y_re)
+    g = np.empty(g_re.shape[1:], dtype=complex)
+    for j in range(lam.size):
+        g.real, g.imag = g_re[j], g_im[j]
+        out, _ = scipy.signal.lfilter([1.0], [1.0, -lam[j]], g.reshape(-1, n_batch), axis=0,
+                                      zi=(lam[j] * y0[j])[None, :])
+        y_re[j, 0], y_im[j, 0] = y0[j].real, y0[j].imag
+        y_re[j, 1:], y_im[j, 1:] = out.real, out.imag
+    return (eigen.w[0] @ y_re.reshape(lam.size, -1)
+            - eigen.w[1] @ y_im.reshape(lam.size, -1))
+
+
+def _accelerations(m: np.ndarray, c: np.ndarray, k: np.ndarray, force: np.ndarray,
+                   u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """a = M^-1 (f - C v - K u) at every step, from the equation of motion (arrays as
+    :func:`_by_dof`)."""
+    m_inv = scipy.linalg.cho_solve(scipy.linalg.cho_factor(m), np.eye(m.shape[0]))
+    return m_inv @ (force - c @ v - k @ u)
