@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, Path, Query
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, Response, StreamingResponse
 
-from app.deps import IngestScope, ReadScope, RuntimeDep, SessionDep
-from app.passage_codec import page_json
+from app.deps import IngestScope, ReadScope, RuntimeDep
+from app.passage_codec import answer_json, page_json
+from app.runtime import Runtime
 from app.schemas.common import UtcSafeDatetime, error_responses
 from app.schemas.passages import (
     PASSAGE_ID_PATTERN,
@@ -79,8 +80,7 @@ async def post_batch(data: PassageBatchIn, rt: RuntimeDep) -> JSONResponse:
     dependencies=[ReadScope],
     responses={200: {"content": {"text/csv": {}}, "description": "JSON page or CSV export"}},
 )
-def list_passages(
-    session: SessionDep,
+async def list_passages(
     rt: RuntimeDep,
     bridge_id: Annotated[str | None, Query(max_length=64)] = None,
     since: Annotated[UtcSafeDatetime | None, Query(description=_SINCE)] = None,
@@ -107,16 +107,28 @@ def list_passages(
             media_type="text/csv",
             headers={"Content-Disposition": 'attachment; filename="passages.csv"'},
         )
-    items, next_cursor = service.page(session, bridge_id, since, until, verdict, cursor, limit,
-                                      order, governing_criterion)
-    return Response(page_json({"items": items, "next_cursor": next_cursor}),
-                    media_type="application/json")
+    body = await run_in_threadpool(_page, rt, bridge_id, since, until, verdict, cursor, limit,
+                                   order, governing_criterion)
+    return Response(body, media_type="application/json")
+
+
+def _page(rt: Runtime, *query: Any) -> bytes:
+    """The JSON of one page (:func:`app.services.passages.page` arguments after the session),
+    read and encoded in one thread-pool call: each sync dependency would be another hop."""
+    with rt.sessions() as session:
+        items, next_cursor = service.page(session, *query)
+    return page_json({"items": items, "next_cursor": next_cursor})
 
 
 @router.get("/{passage_id}", response_model=PassageOut, dependencies=[ReadScope],
             responses=error_responses(404))
-def get_passage(
-    passage_id: Annotated[str, Path(pattern=PASSAGE_ID_PATTERN)], session: SessionDep
-) -> JSONResponse:
+async def get_passage(
+    passage_id: Annotated[str, Path(pattern=PASSAGE_ID_PATTERN)], rt: RuntimeDep
+) -> Response:
     """The stored answer of one passage, exactly as acknowledged."""
-    return JSONResponse(service.get(session, passage_id))
+    return Response(await run_in_threadpool(_one, rt, passage_id), media_type="application/json")
+
+
+def _one(rt: Runtime, passage_id: str) -> bytes:
+    with rt.sessions() as session:
+        return answer_json(service.get(session, passage_id))
