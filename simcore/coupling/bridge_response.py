@@ -256,10 +256,12 @@ def integrate_bridge(
 
 @dataclass(frozen=True)
 class RailMotion:
-    """Bridge motion at the wheels, ``(n_steps, n_wheels)``, zero off the bridge.
+    """Bridge motion at the wheels, ``(n_steps, n_wheels)``, zero off the bridge (or
+    ``(n_on,)`` at the on-bridge points of :class:`WheelPaths`).
 
     Time derivatives are total (moving point): :math:`\\dot r = \\phi \\dot q + V \\phi' q`,
-    :math:`\\ddot r = \\phi \\ddot q + 2 V \\phi' \\dot q + V^2 \\phi'' q`.
+    :math:`\\ddot r = \\phi \\ddot q + 2 V \\phi' \\dot q + V^2 \\phi'' q`
+    (:math:`\\phi_\\theta'' = 0` inside the linear torsion elements).
     """
 
     vertical_m: np.ndarray  #: w + e theta, downward positive
@@ -269,6 +271,7 @@ class RailMotion:
     lateral_velocity_m_s: np.ndarray
     torsion_rad: np.ndarray
     torsion_velocity_rad_s: np.ndarray
+    torsion_acceleration_rad_s2: np.ndarray
 
 
 def rail_motion(
@@ -278,8 +281,11 @@ def rail_motion(
     *,
     eccentricity_m: np.ndarray | float = 0.0,
     rail_height_m: float = 0.0,
+    at_points: bool = False,
 ) -> RailMotion:
-    """Displacement, velocity (and vertical acceleration) of the track at every wheel."""
+    """Displacement, velocity (and vertical, torsion acceleration) of the track at every
+    wheel: on the ``(n_steps, n_wheels)`` grid, or at the on-bridge points for
+    ``at_points=True``."""
     i = paths.step_index
     q, qd, qdd = response.displacement[i], response.velocity[i], response.acceleration[i]
     s = paths.shapes
@@ -290,15 +296,15 @@ def rail_motion(
         return np.einsum("ik,ik->i", a, b)
 
     th, th_d = dot(s.theta, q), dot(s.theta, qd) + speed_m_s * dot(theta_x, q)
+    th_dd = dot(s.theta, qdd) + 2 * speed_m_s * dot(theta_x, qd)
     w = dot(s.w, q) + e * th
     w_d = dot(s.w, qd) + speed_m_s * dot(w_x, q) + e * th_d
     w_dd = (dot(s.w, qdd) + 2 * speed_m_s * dot(w_x, qd)
-            + speed_m_s**2 * dot(s.w_xx, q)
-            + e * (dot(s.theta, qdd) + 2 * speed_m_s * dot(theta_x, qd)))
+            + speed_m_s**2 * dot(s.w_xx, q) + e * th_dd)
     lat = dot(s.v, q) + rail_height_m * th
     lat_d = dot(s.v, qd) + speed_m_s * dot(v_x, q) + rail_height_m * th_d
-
-    return RailMotion(*(paths.grid(a) for a in (w, w_d, w_dd, lat, lat_d, th, th_d)))
+    values = (w, w_d, w_dd, lat, lat_d, th, th_d, th_dd)
+    return RailMotion(*(values if at_points else (paths.grid(a) for a in values)))
 
 
 @dataclass(frozen=True)

@@ -51,7 +51,6 @@ from simcore.coupling.car31_system import (
     global_forces,
     irregularity_inputs,
     prepare_passage,
-    torsion_acceleration,
 )
 from simcore.coupling.common import DYNAMIC_FORCE_FLOOR, dynamic_force_change
 from simcore.errors import ConvergenceError
@@ -138,9 +137,8 @@ def solve_car31_iterative(
             raise ConvergenceError(
                 f"car31 iteration not converged in {len(runs)} bridge runs: residual "
                 f"{last}, tolerance {sc.tolerance}", iterations=len(runs), residuals=residuals)
-        rail = rail_motion(paths, response, v, eccentricity_m=e, rail_height_m=h)
-        moved = bridge_inputs(rail, torsion_acceleration(paths, response, v), layout,
-                              train.n_cars)
+        rail = rail_motion(paths, response, v, eccentricity_m=e, rail_height_m=h, at_points=True)
+        moved = bridge_inputs(rail, paths, layout, train.n_cars)
         vehicle = rigid + car_response(train, moved, dt, beta, gamma).shifted(
             layout.window_start, layout.n_local)
         new = global_forces(vehicle, layout, p0)

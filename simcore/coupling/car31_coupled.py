@@ -49,7 +49,6 @@ from simcore.coupling.car31_system import (
     global_forces,
     irregularity_inputs,
     prepare_passage,
-    torsion_acceleration,
 )
 from simcore.newmark import NewmarkResult, NewmarkStepper
 from simcore.result import PassageResult
@@ -172,9 +171,8 @@ def _vehicle(train: Train31, layout: TimeLayout, irr: RailInputs, paths: WheelPa
              response: NewmarkResult, states: tuple[np.ndarray, ...], first: int, nb: int,
              v: float, e: float, h: float) -> CarResponse:
     """Wheel forces and floor accelerations of the cars from the coupled states."""
-    rail = rail_motion(paths, response, v, eccentricity_m=e, rail_height_m=h)
-    moved = bridge_inputs(rail, torsion_acceleration(paths, response, v), layout,
-                          train.n_cars)
+    rail = rail_motion(paths, response, v, eccentricity_m=e, rail_height_m=h, at_points=True)
+    moved = bridge_inputs(rail, paths, layout, train.n_cars)
     w0 = layout.window_start
     n, nx = layout.n_local, 23
     parts = [np.zeros((n, train.n_cars, WHEELSETS_PER_CAR)) for _ in range(5)]

@@ -41,7 +41,7 @@ from simcore.coupling.bridge_response import (
 )
 from simcore.coupling.common import default_tail_s
 from simcore.irregularity import CHANNELS, TrackIrregularity, generate_irregularity
-from simcore.newmark import NewmarkResult, newmark_lti
+from simcore.newmark import newmark_lti
 from simcore.vehicle.car31 import LATERAL, VERTICAL, Car31
 from simcore.vehicle.stability import check_stability
 from simcore.vehicle.train import WHEELSETS_PER_CAR, Train31
@@ -155,42 +155,32 @@ def irregularity_inputs(
                       _interleave(ya_d - 0.5 * g_d, ya_d + 0.5 * g_d))
 
 
-def bridge_inputs(
-    rail: RailMotion, torsion_acc: np.ndarray, layout: TimeLayout, n_cars: int
-) -> RailInputs:
-    """Bridge-induced rail inputs of every car from local step ``layout.window_start`` on."""
+def bridge_inputs(rail: RailMotion, paths: WheelPaths, layout: TimeLayout, n_cars: int
+                  ) -> RailInputs:
+    """Bridge-induced rail inputs of every car from local step ``layout.window_start`` on.
+
+    ``rail`` is the bridge motion at the on-bridge points (``rail_motion(...,
+    at_points=True)``); each point goes to its car's window (zero where no wheel is on).
+    """
     start = layout.window_start
     n = layout.n_local - start
+    car = paths.wheel_index // WHEELSETS_PER_CAR
+    row = paths.step_index - layout.car_start_step[car] - start
+    inside = (row >= 0) & (row < n)
+    flat = row[inside] * (n_cars * WHEELSETS_PER_CAR) + paths.wheel_index[inside]
 
-    def local(a: np.ndarray) -> np.ndarray:
-        out = np.zeros((n, n_cars, WHEELSETS_PER_CAR))
-        for k in range(n_cars):
-            rows, loc = layout.car_rows(k, start)
-            out[loc.start - start:, k] = a[rows, k * WHEELSETS_PER_CAR:(k + 1) * WHEELSETS_PER_CAR]
-        return out
+    def local(values: np.ndarray) -> np.ndarray:
+        out = np.zeros(n * n_cars * WHEELSETS_PER_CAR)
+        out[flat] = values[inside]
+        return out.reshape(n, n_cars, WHEELSETS_PER_CAR)
 
     z, z_d, z_dd = (local(a) for a in (rail.vertical_m, rail.vertical_velocity_m_s,
                                         rail.vertical_acceleration_m_s2))
     th, th_d, th_dd = (local(a) for a in (rail.torsion_rad, rail.torsion_velocity_rad_s,
-                                           torsion_acc))
+                                           rail.torsion_acceleration_rad_s2))
     lat_d = local(rail.lateral_velocity_m_s)
     return RailInputs(_interleave(z, th), _interleave(z_d, th_d), _interleave(z_dd, th_dd),
                       _interleave(lat_d, lat_d))
-
-
-def torsion_acceleration(paths: WheelPaths, response: NewmarkResult, speed_m_s: float
-                         ) -> np.ndarray:
-    r"""Total torsion acceleration of the deck under the wheels, ``(n_steps, n_wheels)``.
-
-    .. math:: \ddot\theta = \phi_\theta \ddot q + 2 V \phi_\theta' \dot q
-
-    (:math:`\phi_\theta'' = 0` inside the linear torsion elements).
-    """
-    i = paths.step_index
-    theta_x = paths.slopes[2]
-    values = (np.einsum("ik,ik->i", paths.shapes.theta, response.acceleration[i])
-              + 2 * speed_m_s * np.einsum("ik,ik->i", theta_x, response.velocity[i]))
-    return paths.grid(values)
 
 
 @dataclass(frozen=True)
