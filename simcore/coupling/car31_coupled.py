@@ -186,7 +186,7 @@ def _vehicle(train: Train31, layout: TimeLayout, irr: RailInputs, paths: WheelPa
         g0 = int(layout.car_start_step[kc]) - first
         sl = slice(nb + kc * nx, nb + (kc + 1) * nx)
         x, xd, xdd = (st[g0:g0 + n, sl] for st in states)
-        values = car_outputs(car, *(a[..., None] for a in (*inputs, x, xd, xdd)))
+        values = car_outputs(car, *(a.T for a in (*inputs, x, xd, xdd)))
         for part, value in zip(parts, values, strict=True):
-            part[:, kc] = value[..., 0]
+            part[:, kc] = value.T
     return CarResponse(*parts)

@@ -213,44 +213,42 @@ class CarResponse:
         return CarResponse(*(pad(a) for a in self._fields()))
 
 
-def integrate_car(car: Car31, force: np.ndarray, dt: float, beta: float, gamma: float
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Newmark response ``(x, x', x'')`` of one car to ``force`` (n, 23) or (n, 23, batch).
+def integrate_car(car: Car31, force: np.ndarray, n_steps: int, dt: float, beta: float,
+                  gamma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Newmark response ``(x, x', x'')`` of one car to ``force``, all DOF-major
+    ``(23, n_steps * batch)`` (columns step-major, the batch inner).
 
     The lateral (sway, roll, yaw) and vertical (bounce, pitch) DOFs of the left-right symmetric
     car are decoupled and integrated separately.
     """
     m, c, k = car.matrices
-    x, xd, xdd = (np.empty_like(force) for _ in range(3))
+    states = (np.empty_like(force), np.empty_like(force), np.empty_like(force))
     for group in (LATERAL, VERTICAL):
         g = np.array(group)
         sel = np.ix_(g, g)
-        res = newmark_lti(m[sel], c[sel], k[sel], force[:, g], dt, beta=beta, gamma=gamma)
-        x[:, g], xd[:, g], xdd[:, g] = res.displacement, res.velocity, res.acceleration
-    return x, xd, xdd
+        # a (n_steps, dofs, batch) view of DOF-major data: newmark_lti works on it uncopied
+        steps = np.moveaxis(force[g].reshape(g.size, n_steps, -1), 0, 1)
+        res = newmark_lti(m[sel], c[sel], k[sel], steps, dt, beta=beta, gamma=gamma)
+        for state, history in zip(states, (res.displacement, res.velocity, res.acceleration),
+                                  strict=True):
+            state[g] = np.moveaxis(history, 1, 0).reshape(g.size, -1)
+    return states
 
 
 def car_outputs(car: Car31, u: np.ndarray, ud: np.ndarray, udd: np.ndarray, yd: np.ndarray,
                 x: np.ndarray, xd: np.ndarray, xdd: np.ndarray) -> tuple[np.ndarray, ...]:
     """Dynamic wheel loads (left, right), lateral rail forces (left, right) and floor
-    accelerations of one car from its inputs ``(n, 8[, b])`` and states ``(n, 23[, b])``."""
+    accelerations ``(4, m)`` of one car from its inputs ``(8, m)`` and states ``(23, m)``,
+    DOF-major (any number ``m`` of columns: steps, or steps times batch)."""
     cm = car.contact_matrices
-    lam = (_apply(cm["m_pp"], udd) + _apply(cm["c_pi"], xd) + _apply(cm["k_pi"], x)
-           + _apply(cm["c_pp"], ud) + _apply(cm["k_pp"], u))
+    lam = (cm["m_pp"] @ udd + cm["c_pi"] @ xd + cm["k_pi"] @ x + cm["c_pp"] @ ud
+           + cm["k_pp"] @ u)
     b0 = car.params.half_contact_distance_m
-    lz, lphi = lam[:, 0::2], lam[:, 1::2]
+    lz, lphi = lam[0::2], lam[1::2]
     lat_v, lat_r = car.lateral_force_matrices
-    fy = _apply(lat_v, xd) + _apply(lat_r, yd)  # creep force on the wheels
-    return (-0.5 * lz + lphi / (2 * b0), -0.5 * lz - lphi / (2 * b0), -fy[:, 0::2],
-            -fy[:, 1::2], _apply(car.floor_rows, xdd))
-
-
-def _apply(matrix: np.ndarray, a: np.ndarray) -> np.ndarray:
-    """``matrix @ a[t]`` for every step of an (n, k) or (n, k, batch) array, as one BLAS
-    product (a stacked ``matmul`` of small matrices loops over the steps)."""
-    if a.ndim == 2:
-        return a @ matrix.T
-    return np.moveaxis(np.tensordot(matrix, a, axes=([1], [1])), 0, 1)
+    fy = lat_v @ xd + lat_r @ yd  # creep force on the wheels
+    return (-0.5 * lz + lphi / (2 * b0), -0.5 * lz - lphi / (2 * b0), -fy[0::2], -fy[1::2],
+            car.floor_rows @ xdd)
 
 
 def car_groups(train: Train31) -> dict[Car31, list[int]]:
@@ -273,14 +271,16 @@ def car_response(train: Train31, inputs: RailInputs, dt: float, beta: float, gam
     parts = [np.empty((n, train.n_cars, WHEELSETS_PER_CAR)) for _ in range(5)]
     for car, ks in car_groups(train).items():
         cols = [0] if shared else ks
-        u, ud, udd, yd = (np.moveaxis(a[:, cols], 1, -1) for a in (
-            inputs.u, inputs.u_dot, inputs.u_ddot, inputs.y_dot))  # (n, 8, batch)
+        # DOF-major (8, n * batch): every matrix product below is one BLAS call
+        u, ud, udd, yd = (np.moveaxis(a[:, cols], 2, 0).reshape(a.shape[2], -1) for a in (
+            inputs.u, inputs.u_dot, inputs.u_ddot, inputs.y_dot))
         k_ip, c_ip, b_i = car.input_matrices
-        force = -_apply(k_ip, u) - _apply(c_ip, ud) + _apply(b_i, yd)
-        x, xd, xdd = integrate_car(car, force, dt, beta, gamma)
+        force = -(k_ip @ u) - c_ip @ ud + b_i @ yd
+        x, xd, xdd = integrate_car(car, force, n, dt, beta, gamma)
         values = car_outputs(car, u, ud, udd, yd, x, xd, xdd)
         for part, value in zip(parts, values, strict=True):
-            part[:, ks] = np.moveaxis(value, -1, 1)  # broadcasts a shared result
+            # (4, n * batch) -> (n, batch, 4); broadcasts a shared result
+            part[:, ks] = np.moveaxis(value.reshape(value.shape[0], n, -1), 0, -1)
     return CarResponse(*parts)
 
 
