@@ -178,10 +178,14 @@ def wheel_paths(basis: BridgeBasis, x_m: np.ndarray) -> WheelPaths:
 
 
 def _on(paths: WheelPaths, values: np.ndarray, name: str) -> np.ndarray:
-    """Values of a ``(n_steps, n_wheels)`` array at the on-bridge points."""
+    """Values of a ``(n_steps, n_wheels)`` array at the on-bridge points (an ``(n_on,)``
+    array is taken as those values already)."""
     arr = np.asarray(values, dtype=float)
+    if arr.shape == paths.step_index.shape:
+        return arr
     if arr.shape != paths.on.shape:
-        raise ValueError(f"{name} has shape {arr.shape}, expected {paths.on.shape}")
+        raise ValueError(f"{name} has shape {arr.shape}, expected {paths.on.shape} or "
+                         f"{paths.step_index.shape}")
     return arr.reshape(-1)[paths.flat_index]
 
 
@@ -217,6 +221,7 @@ def generalized_force(
     vertical_n, lateral_n, torque_n_m : (n_steps, n_wheels) arrays, optional
         Downward force [N], lateral force (along +v) [N] and torque about the girder axis
         (along +theta) [N m] of each wheel on the bridge; values off the bridge are ignored.
+        ``(n_on,)`` arrays are the values at the on-bridge points of ``paths``.
     eccentricity_m : float or (n_wheels,) array
         Lateral offset of each wheel's vertical force from the girder axis [m].
     rail_height_m : float

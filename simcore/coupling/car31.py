@@ -38,6 +38,7 @@ import numpy as np
 from simcore.bridge import BridgeModel
 from simcore.config import PassageConfig
 from simcore.coupling.bridge_response import (
+    WheelPaths,
     integrate_bridge,
     midspan_displacement,
     rail_motion,
@@ -50,23 +51,25 @@ from simcore.coupling.car31_system import (
     car_response,
     global_forces,
     irregularity_inputs,
+    point_forces,
     prepare_passage,
 )
-from simcore.coupling.common import DYNAMIC_FORCE_FLOOR, dynamic_force_change
+from simcore.coupling.common import DYNAMIC_FORCE_FLOOR, dynamic_force_change_at_points
 from simcore.errors import ConvergenceError
 from simcore.result import PassageResult
 
 
-def force_change(new: np.ndarray, old: np.ndarray, on: np.ndarray,
+def force_change(new: np.ndarray, old: np.ndarray, paths: WheelPaths,
                  geometry: tuple[float, float, float], p0: np.ndarray) -> float:
     """Largest relative change of the dynamic part of any wheelset's lateral, vertical or
     torsional bridge load (module doc, step 4).
 
     Parameters
     ----------
-    new, old : (3, n_steps, n_wheelsets) arrays
-        Bridge loads (:meth:`WheelForces.components`) of this and the previous iteration.
-    on : (n_steps, n_wheelsets) bool array
+    new, old : (3, n_on) arrays
+        Bridge loads (:meth:`WheelForces.components`) of this and the previous iteration at
+        the on-bridge points of ``paths``.
+    paths : WheelPaths
         Where each wheelset is on the bridge.
     geometry : (float, float, float)
         Track eccentricity, half gauge and rail height [m] (:meth:`WheelForces.components`).
@@ -75,7 +78,9 @@ def force_change(new: np.ndarray, old: np.ndarray, on: np.ndarray,
     """
     static = WheelForces(p0, p0, np.zeros_like(p0), np.zeros_like(p0)).components(*geometry)
     axle = 2.0 * p0[None, :] * np.array([1.0, 1.0, geometry[1]])[:, None]
-    return dynamic_force_change(new, old, static[:, None, :], on, DYNAMIC_FORCE_FLOOR * axle)
+    wheel = paths.wheel_index
+    return dynamic_force_change_at_points(new, old, static[:, wheel], wheel,
+                                          DYNAMIC_FORCE_FLOOR * axle[:, wheel])
 
 
 def solve_car31_iterative(
@@ -121,8 +126,11 @@ def solve_car31_iterative(
 
     rigid = car_response(train, irregularity_inputs(config, layout, track), dt, beta, gamma)
     vehicle = rigid
-    forces = global_forces(vehicle, layout, p0)
+    # the iteration needs the forces at the on-bridge points only; the whole grid (for the
+    # result) is built once at the end, or every time when relaxed forces must be kept
+    forces = point_forces(vehicle, layout, paths, p0)
     loads = forces.components(*geometry)
+    relaxed = global_forces(vehicle, layout, p0) if relaxation != 1.0 else None
     runs: list[np.ndarray] = []
     residuals: list[float] = []
     converged = False
@@ -141,14 +149,19 @@ def solve_car31_iterative(
         moved = bridge_inputs(rail, paths, layout, train.n_cars)
         vehicle = rigid + car_response(train, moved, dt, beta, gamma).shifted(
             layout.window_start, layout.n_local)
-        new = global_forces(vehicle, layout, p0)
+        new = point_forces(vehicle, layout, paths, p0)
         new_loads = new.components(*geometry)
-        residuals.append(force_change(new_loads, loads, paths.on, geometry, p0))
+        residuals.append(force_change(new_loads, loads, paths, geometry, p0))
         converged = residuals[-1] < sc.tolerance
-        forces = new if relaxation == 1.0 else _relax(new, forces, relaxation)
-        loads = new_loads if relaxation == 1.0 else forces.components(*geometry)
+        if relaxed is None:
+            forces, loads = new, new_loads
+        else:
+            forces = _relax(new, forces, relaxation)
+            loads = forces.components(*geometry)
+            relaxed = _relax(global_forces(vehicle, layout, p0), relaxed, relaxation)
+    grid_forces = global_forces(vehicle, layout, p0) if relaxed is None else relaxed
     return build_result(
-        config, basis, response, layout, train, vehicle, forces, track,
+        config, basis, response, layout, train, vehicle, grid_forces, track,
         converged=converged, iterations=len(runs), residuals=tuple(residuals),
         runs=tuple(runs), wall_time_s=time.perf_counter() - start,
         solver_info={"method": "iterative", "relaxation": relaxation})

@@ -286,7 +286,8 @@ def car_response(train: Train31, inputs: RailInputs, dt: float, beta: float, gam
 
 @dataclass(frozen=True)
 class WheelForces:
-    """Forces of every wheelset on the rails on the global grid, ``(n_steps, n_wheelsets)``."""
+    """Forces of every wheelset on the rails on the global grid, ``(n_steps, n_wheelsets)``
+    (or at the on-bridge points, ``(n_on,)``: :func:`point_forces`)."""
 
     p_left: np.ndarray  #: wheel load, left rail [N]
     p_right: np.ndarray  #: wheel load, right rail [N]
@@ -320,6 +321,23 @@ def global_forces(response: CarResponse, layout: TimeLayout, p0: np.ndarray) -> 
     arrays[0] += p0[None, :]
     arrays[1] += p0[None, :]
     return WheelForces(*arrays)
+
+
+def point_forces(response: CarResponse, layout: TimeLayout, paths: WheelPaths,
+                 p0: np.ndarray) -> WheelForces:
+    """The :func:`global_forces` at the on-bridge points of ``paths`` only: a
+    :class:`WheelForces` of ``(n_on,)`` arrays (what the bridge and the residual need)."""
+    n_cars = response.dp_left.shape[1]
+    row = paths.step_index - layout.car_start_step[paths.wheel_index // WHEELSETS_PER_CAR]
+    inside = (row >= 0) & (row < layout.n_local)
+    flat = np.where(inside, row, 0) * (n_cars * WHEELSETS_PER_CAR) + paths.wheel_index
+
+    def at(part: np.ndarray) -> np.ndarray:
+        return np.where(inside, part.reshape(-1)[flat], 0.0)
+
+    static = p0[paths.wheel_index]
+    return WheelForces(static + at(response.dp_left), static + at(response.dp_right),
+                       at(response.h_left), at(response.h_right))
 
 
 def sample_track(config: PassageConfig, layout: TimeLayout) -> TrackIrregularity:

@@ -65,19 +65,37 @@ def dynamic_force_change(
     """
     if not on.any():
         return 0.0
-    # the on-bridge points wheel by wheel: each wheel's points are one segment, so its maxima
-    # are segment reductions over the gathered points (wheels never on the bridge drop out)
     wheel, step = np.nonzero(on.T)
-    first = np.flatnonzero(np.diff(wheel, prepend=-1))
+    return dynamic_force_change_at_points(
+        new[..., step, wheel], old[..., step, wheel],
+        np.broadcast_to(static, new.shape)[..., step, wheel], wheel,
+        np.broadcast_to(floor, new.shape[:-2] + on.shape[-1:])[..., wheel])
+
+
+def dynamic_force_change_at_points(
+    new: np.ndarray, old: np.ndarray, static: np.ndarray, wheel: np.ndarray, floor: np.ndarray,
+) -> float:
+    """:func:`dynamic_force_change` from the values at the on-bridge points only.
+
+    Parameters
+    ----------
+    new, old, static, floor : (..., n_points) arrays
+        Forces of this and the previous iteration, their static values and floors at every
+        point where a wheel is on the bridge [N or N m].
+    wheel : (n_points,) int array
+        The wheel of every point; the maxima run over each wheel's points.
+    """
+    if wheel.size == 0:
+        return 0.0
+    order = np.argsort(wheel, kind="stable")
+    first = np.flatnonzero(np.diff(wheel[order], prepend=-1))
 
     def peak(a: np.ndarray) -> np.ndarray:
-        return np.maximum.reduceat(np.abs(a), first, axis=-1)
+        return np.maximum.reduceat(np.abs(a[..., order]), first, axis=-1)
 
-    at_new = new[..., step, wheel]
-    change = peak(at_new - old[..., step, wheel])
-    dynamic = peak(at_new - np.broadcast_to(static, new.shape)[..., step, wheel])
-    scale = np.broadcast_to(floor, new.shape[:-2] + on.shape[-1:])[..., wheel[first]]
-    return float(np.max(change / np.maximum(dynamic, scale)))
+    change = peak(new - old)
+    dynamic = peak(new - static)
+    return float(np.max(change / np.maximum(dynamic, floor[..., order][..., first])))
 
 
 def default_tail_s(basis: BridgeBasis) -> float:
