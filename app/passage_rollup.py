@@ -109,8 +109,8 @@ def unpack(blob: bytes) -> Counts:
 
 @dataclass
 class Histograms:
-    """Sparse histograms of several groups and quantities: one entry per (group, quantity,
-    bin) with its count, sorted by group, quantity and bin when made by :func:`merged`."""
+    """Sparse histograms of several groups and quantities: entries (group, quantity, bin,
+    count), the same (group, quantity, bin) possibly in several entries."""
 
     group: NDArray[np.int64]
     quantity: NDArray[np.int64]
@@ -126,30 +126,24 @@ class Histograms:
         return Histograms(*(np.concatenate([getattr(p, f) for p in parts])
                             for f in ("group", "quantity", "bin", "count")))
 
-    def merged(self) -> Histograms:
-        """Equal (group, quantity, bin) entries added up, in sorted order."""
-        key = (self.group << 24) | (self.quantity << 16) | (self.bin - ZERO_BIN)
-        unique, inverse = np.unique(key, return_inverse=True)
-        count = np.bincount(inverse, weights=self.count, minlength=len(unique))
-        return Histograms(unique >> 24, (unique >> 16) & 0xFF, (unique & 0xFFFF) + ZERO_BIN,
-                          count.astype(np.int64))
-
     def p95(self) -> dict[tuple[int, int], float]:
         """Per (group, quantity), the upper edge of the bin holding the nearest-rank 95th
         percentile (the ceil(0.95 n)-th smallest of the n counted values)."""
-        m = self.merged()
-        if not len(m.count):
+        if not len(self.count):
             return {}
-        total = np.cumsum(m.count)
-        pair = (m.group << 8) | m.quantity
+        key = (self.group << 24) | (self.quantity << 16) | (self.bin - ZERO_BIN)
+        # stable: a run-merging sort, fast on hours that come sorted one after another
+        order = np.argsort(key, kind="stable")
+        key = key[order]
+        total = np.cumsum(self.count[order])
+        pair = key >> 16
         first = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])
         base = np.r_[0, total][first]
-        last = np.r_[first[1:], len(pair)] - 1
-        n = total[last] - base
+        n = total[np.r_[first[1:], len(pair)] - 1] - base
         pos = np.searchsorted(total, base + (95 * n + 99) // 100, side="left")
-        edges = upper_edges(m.bin[pos])
-        return {(int(g), int(q)): float(e)
-                for g, q, e in zip(m.group[first], m.quantity[first], edges, strict=True)}
+        edges = upper_edges((key[pos] & 0xFFFF) + ZERO_BIN)
+        return {(int(p >> 8), int(p & 0xFF)): float(e)
+                for p, e in zip(pair[first], edges, strict=True)}
 
     @staticmethod
     def of(counts: Counts, group: int) -> Histograms:
@@ -167,18 +161,20 @@ def parse(blobs: Sequence[bytes], groups: Sequence[int]) -> Histograms:
     ValueError
         A blob of an unknown layout version or count width.
     """
-    by_layout: dict[bytes, list[int]] = {}
-    for i, b in enumerate(blobs):
-        by_layout.setdefault(b[:2], []).append(i)
+    widths = [b[1] if b[0] == LAYOUT_VERSION else 0 for b in blobs]
+    kinds = set(widths)
     parts = []
-    for header, members in by_layout.items():
-        if header[0] != LAYOUT_VERSION or header[1] not in _RECORDS:
-            raise ValueError(f"passage rollup: unknown histogram layout {header!r}")
-        dtype = _RECORDS[header[1]]
-        records = np.frombuffer(b"".join(blobs[i][2:] for i in members), dtype)
-        sizes = [(len(blobs[i]) - 2) // dtype.itemsize for i in members]
-        parts.append(Histograms(np.repeat(np.asarray([groups[i] for i in members], np.int64),
-                                          sizes),
+    for width in kinds:
+        if width not in _RECORDS:
+            bad = blobs[widths.index(width)][:2]
+            raise ValueError(f"passage rollup: unknown histogram layout {bad!r}")
+        chosen, owners = (blobs, groups) if len(kinds) == 1 else (
+            [b for b, w in zip(blobs, widths, strict=True) if w == width],
+            [g for g, w in zip(groups, widths, strict=True) if w == width])
+        dtype = _RECORDS[width]
+        records = np.frombuffer(b"".join([b[2:] for b in chosen]), dtype)
+        sizes = (np.fromiter(map(len, chosen), np.int64, len(chosen)) - 2) // dtype.itemsize
+        parts.append(Histograms(np.repeat(np.asarray(owners, np.int64), sizes),
                                 records["q"].astype(np.int64), records["k"].astype(np.int64),
                                 records["c"].astype(np.int64)))
     return Histograms.concat(parts)
@@ -237,6 +233,7 @@ def hours(rows: Iterable[Mapping[Any, Any]]) -> list[Hour]:
 
 
 _VERDICT_COLUMN = {v: f"n_{v}" for v in VERDICTS}
+_VERDICT_INDEX = {v: i for i, v in enumerate(VERDICTS)}
 _QUANTITY_COLUMNS = [(q, f"n_{q}", f"max_{q}") for q in QUANTITIES]
 
 
@@ -324,23 +321,75 @@ def rebuild(conn: Connection | Session, bridge_id: str | None = None) -> int:
     carry: list[Any] = []
     result = conn.execute(stmt.execution_options(yield_per=_CHUNK))
     for chunk in result.partitions(_CHUNK):
-        rows = carry + [r._mapping for r in chunk]
+        rows = carry + list(chunk)
         # the last hour may continue in the next chunk
-        last = (rows[-1]["bridge_id"], _micros(rows[-1]["passed_at"]) // HOUR_US)
+        last = (rows[-1][0], _micros(rows[-1][1]) // HOUR_US)
         cut = len(rows)
-        while cut and (rows[cut - 1]["bridge_id"],
-                       _micros(rows[cut - 1]["passed_at"]) // HOUR_US) == last:
+        while cut and (rows[cut - 1][0], _micros(rows[cut - 1][1]) // HOUR_US) == last:
             cut -= 1
         written += _write(conn, rows[:cut])
         carry = rows[cut:]
     return written + _write(conn, carry)
 
 
-def _write(conn: Connection | Session, rows: Sequence[Mapping[Any, Any]]) -> int:
-    found = hours(rows)
-    if found:
-        conn.execute(insert(passage_rollups_table), [h.row() for h in found])
-    return len(found)
+def _bins(values: NDArray[np.float64]) -> NDArray[np.int64]:
+    """:func:`bin_of` of each value (the same bins: both correct against the edge table)."""
+    positive = values > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        raw = np.ceil(np.log(np.where(positive, values, 1.0)) / _LOG_GAMMA)
+    k = np.clip(raw, _LOWEST, _HIGHEST).astype(np.int64)
+    k += values > _EDGES[k - ZERO_BIN]
+    k -= values <= _EDGES[k - 1 - ZERO_BIN]
+    k[~positive] = ZERO_BIN
+    return k
+
+
+def _write(conn: Connection | Session, rows: Sequence[Sequence[Any]]) -> int:
+    """Insert the rollups of passage ``rows`` (bridge_id, passed_at, verdict, then the
+    QUANTITIES; sorted by bridge and time), reduced in numpy: the rows :func:`hours` gives,
+    some ten times faster for many rows."""
+    if not rows:
+        return 0
+    bridges = [r[0] for r in rows]
+    hour = np.fromiter((_micros(r[1]) // HOUR_US for r in rows), np.int64, len(rows))
+    new = np.r_[True, (hour[1:] != hour[:-1])
+                | np.fromiter(map(str.__ne__, bridges[1:], bridges[:-1]), bool, len(rows) - 1)]
+    starts = np.flatnonzero(new)
+    group = np.cumsum(new) - 1
+    values = np.array([[np.nan if v is None else v for v in r[3:]] for r in rows], np.float64)
+    present = ~np.isnan(values)
+    n_q = np.add.reduceat(present.astype(np.int64), starts, axis=0).tolist()
+    with np.errstate(invalid="ignore"):
+        top_q = np.fmax.reduceat(values, starts, axis=0)
+    max_q = [[None if math.isnan(x) else x for x in row] for row in top_q.tolist()]
+    verdicts = np.zeros((len(starts), len(VERDICTS)), np.int64)
+    np.add.at(verdicts, (group, np.array([_VERDICT_INDEX[r[2]] for r in rows], np.int64)), 1)
+    row_of, quantity = np.nonzero(present)
+    key = (group[row_of] << 24) | (quantity.astype(np.int64) << 16) | (
+        _bins(values[row_of, quantity]) - ZERO_BIN)
+    entries, counts = np.unique(key, return_counts=True)
+    bounds = np.searchsorted(entries >> 24, np.arange(len(starts) + 1)).tolist()
+    records: dict[int, NDArray[Any]] = {}
+    out = []
+    for i, (lo, hi) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
+        top = int(counts[lo:hi].max()) if hi > lo else 0
+        width = 1 if top < 1 << 8 else 2 if top < 1 << 16 else 4
+        if width not in records:
+            records[width] = np.empty(len(entries), _RECORDS[width])
+            records[width]["q"] = (entries >> 16) & 0xFF
+            records[width]["k"] = (entries & 0xFFFF) + ZERO_BIN
+            # (clipped: entries of hours that need a wider count are never packed here)
+            records[width]["c"] = np.minimum(counts, (1 << 8 * width) - 1)
+        first = int(starts[i])
+        out.append({"bridge_id": bridges[first], "hour": _when(int(hour[first]) * HOUR_US),
+                    "passages": int(verdicts[i].sum()),
+                    **{f"n_{v}": int(verdicts[i, j]) for j, v in enumerate(VERDICTS)},
+                    **{n: n_q[i][j] for j, (_, n, _) in enumerate(_QUANTITY_COLUMNS)},
+                    **{m: max_q[i][j] for j, (_, _, m) in enumerate(_QUANTITY_COLUMNS)},
+                    "histograms": bytes([LAYOUT_VERSION, width])
+                    + records[width][lo:hi].tobytes()})
+    conn.execute(_INSERT, out)
+    return len(out)
 
 
 def stored(conn: Connection | Session, bridge_id: str | None = None) -> list[dict[str, Any]]:

@@ -235,11 +235,13 @@ def summary_rows(db: Session, bridge_id: str, since: datetime, until: datetime,
         stmt = (select(start_of, *[func.sum(R[c]).label(c) for c in counted],
                        *[func.max(R[f"max_{q}"]).label(f"max_{q}") for q in rollup.QUANTITIES])
                 .where(*window).group_by(start_of).order_by(start_of))
+        by_sql_start = {}  # group by bucket start as the SQL gives it
         for r in db.execute(stmt):
             totals[bucket_datetime(r.start)] = dict(r._mapping)
+            by_sql_start[r.start] = group(bucket_datetime(r.start))
         blobs = db.execute(select(start_of, R.histograms).where(*window).order_by(R.hour)).all()
         parts.append(rollup.parse([b.histograms for b in blobs],
-                                  [group(bucket_datetime(b.start)) for b in blobs]))
+                                  [by_sql_start[b.start] for b in blobs]))
     for lo, hi in ((since, min(first, until)), (last, until)):  # disjoint; empty or in an hour
         if lo >= hi:
             continue

@@ -21,8 +21,10 @@ summary latency, and ingest latency on a bulk-loaded database (SQLite and Postgr
    ``PRAGMA synchronous=OFF`` for the load only; PostgreSQL ``COPY`` (psycopg, text) of every
    row (``--pg-load copy``) or, for sizes Python cannot make in time, ``COPY`` of the encoded
    templates and ``INSERT ... SELECT`` in PostgreSQL (``--pg-load sql``, see
-   :func:`load_postgres`); then ``VACUUM ANALYZE`` (SQLite ``ANALYZE``). The rows are
-   checked to decode through ``app.passage_store.answers``.
+   :func:`load_postgres`); then ``VACUUM ANALYZE`` (SQLite ``ANALYZE``), and the hourly
+   rollup the summary reads is built from the loaded rows (``app.passage_rollup.rebuild``:
+   the load bypasses the writer that keeps it). The rows are checked to decode through
+   ``app.passage_store.answers``.
 4. **Measure** through a real uvicorn (``python -m app.cli serve``, keep-alive HTTP/1.1 from
    this process): every listing filter (100-row pages, ``--reps`` repetitions after 2 warm-up
    requests), 20 consecutive cursor pages, the summary (day over 365 days, month over the
@@ -199,7 +201,7 @@ class Synthesis:
         AssertionError
             A synthetic row does not decode to the expected answer (byte for byte).
         """
-        from app.passage_codec import _exact, decode
+        from app.passage_codec import answer_json, decode
 
         for (row, answer), _ in zip(self.rows(), range(n), strict=False):
             mapping = dict(zip(self.columns, row, strict=True))
@@ -207,7 +209,7 @@ class Synthesis:
             want = {**answer, "id": mapping["id"], "bridge_id": mapping["bridge_id"],
                     "client_passage_id": mapping["client_passage_id"],
                     "passed_at": got["passed_at"], "created_at": got["created_at"]}
-            assert _exact(got) == _exact(want), mapping["id"]
+            assert answer_json(got) == answer_json(want), mapping["id"]
             assert datetime.fromisoformat(got["passed_at"]) == mapping["passed_at"]
 
 
@@ -406,6 +408,29 @@ def check_stored(url: str, n: int = 500) -> None:
     engine.dispose()
 
 
+def build_rollups(url: str) -> float:
+    """Fill the hourly rollup from the bulk-loaded passages (the load bypasses the writer
+    that keeps it): app.passage_rollup.rebuild in one transaction, then the table analysed
+    (SQLite: and the WAL checkpointed into the file); returns seconds."""
+    from sqlalchemy import create_engine
+
+    from app.passage_rollup import rebuild
+
+    engine = create_engine(url)
+    t = time.perf_counter()
+    with engine.begin() as conn:
+        rebuild(conn)
+    with engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
+        if engine.dialect.name == "sqlite":
+            conn.exec_driver_sql("ANALYZE passage_rollups")
+            conn.exec_driver_sql("PRAGMA wal_checkpoint(TRUNCATE)")
+        else:
+            conn.exec_driver_sql("VACUUM ANALYZE passage_rollups")
+    seconds = time.perf_counter() - t
+    engine.dispose()
+    return seconds
+
+
 def sizes_sqlite(path: Path, rows: int) -> dict[str, Any]:
     """File bytes per passage and the split by table and index (dbstat)."""
     con = sqlite3.connect(path)
@@ -419,26 +444,29 @@ def sizes_sqlite(path: Path, rows: int) -> dict[str, Any]:
         split["free pages (freelist)"] = free * con.execute("PRAGMA page_size").fetchone()[0]
     con.close()
     size = path.stat().st_size
-    return {"total": size, "per_row": size / rows, "split": split}
+    return {"total": size, "per_row": size / rows, "split": split,
+            "rollup_per_row": split.get("passage_rollups", 0) / rows}
 
 
 def sizes_postgres(url: str, rows: int) -> dict[str, Any]:
     import psycopg
 
     with psycopg.connect(_libpq(url)) as con:
-        heap, toast_etc, indexes, total, contexts = con.execute(
+        heap, toast_etc, indexes, total, contexts, rollups = con.execute(
             "SELECT pg_relation_size('passages'), pg_table_size('passages') - "
             "pg_relation_size('passages'), pg_indexes_size('passages'), "
-            "pg_total_relation_size('passages'), pg_total_relation_size('passage_contexts')"
+            "pg_total_relation_size('passages'), pg_total_relation_size('passage_contexts'), "
+            "pg_total_relation_size('passage_rollups')"
         ).fetchone()
         split = dict(con.execute(
             "SELECT indexrelname, pg_relation_size(indexrelid) FROM pg_stat_user_indexes "
             "WHERE relname = 'passages'").fetchall())
         db = con.execute("SELECT pg_database_size(current_database())").fetchone()[0]
     split = {"passages (heap)": heap, "passages (toast, fsm, vm)": toast_etc, **split,
-             "passage_contexts": contexts}
-    return {"total": total + contexts, "per_row": (total + contexts) / rows, "split": split,
-            "indexes": indexes, "table": heap + toast_etc, "database": db}
+             "passage_contexts": contexts, "passage_rollups (with its key)": rollups}
+    whole = total + contexts + rollups
+    return {"total": whole, "per_row": whole / rows, "split": split, "indexes": indexes,
+            "table": heap + toast_etc, "database": db, "rollup_per_row": rollups / rows}
 
 
 # --- 4. measure --------------------------------------------------------------------------
@@ -631,7 +659,7 @@ def in_process(url: str, cases: list[dict[str, Any]], reps: int = 5) -> None:
     from sqlalchemy.orm import Session
 
     from app import passage_store as store
-    from app.passage_codec import _exact
+    from app.passage_codec import answer_json
     from app.schemas.passages import decode_cursor
 
     engine = create_engine(url)
@@ -651,7 +679,7 @@ def in_process(url: str, cases: list[dict[str, Any]], reps: int = 5) -> None:
                 t1 = time.perf_counter()
                 answers = store.answers(session, rows[:limit])
                 t2 = time.perf_counter()
-                _exact({"items": answers, "next_cursor": None})
+                answer_json({"items": answers, "next_cursor": None})
                 t3 = time.perf_counter()
                 parts.append(((t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3))
             case["parts"] = tuple(statistics.median(x[i] for x in parts[1:]) for i in range(3))
@@ -659,8 +687,8 @@ def in_process(url: str, cases: list[dict[str, Any]], reps: int = 5) -> None:
 
 
 def summary_parts(url: str, bridge: str, query: dict[str, Any]) -> tuple[float, float, int]:
-    """(ms of the aggregate query, ms of the p95 queries together, number of statements) of
-    one summary (app.passage_store.summary_rows), in this process."""
+    """(ms of the aggregate query, ms of the rest: histograms, partial hours and p95, number
+    of statements) of one summary (app.passage_store.summary_rows), in this process."""
     from sqlalchemy import create_engine, event
     from sqlalchemy.orm import Session
 
@@ -692,7 +720,7 @@ def _explain(url: str, dialect: str, run: Callable[[Any], Any], first: int) -> s
     @event.listens_for(engine, "before_cursor_execute")
     def grab(conn: Any, cursor: Any, statement: str, parameters: Any, context: Any,
              executemany: bool) -> None:
-        if "FROM passages" in statement:
+        if "FROM passage" in statement:  # passages or passage_rollups
             captured.append((statement, parameters))
 
     with Session(engine) as session:
@@ -721,7 +749,7 @@ def plan(url: str, case: dict[str, Any], dialect: str) -> str:
 
 def summary_plan(url: str, bridge: str, since: datetime, until: datetime, bucket: str,
                  dialect: str) -> str:
-    """Plans of the summary's aggregate query and its first p95 ranking."""
+    """Plans of the summary's aggregate query and its histograms' query (the rollup)."""
     from app import passage_store as store
 
     return _explain(url, dialect,
@@ -792,10 +820,12 @@ def report(backend: str, res: dict[str, Any], command: str) -> str:
                      f"| {parts(c)} (first page) |")
     lines += ["", "Summary, GET /v1/bridges/line-001/summary through uvicorn (p50/p95; "
               "repetitions as given, fewer than asked when a query takes over 60 s in all; "
-              "target day over a year p50 <= 200 ms), and in this process the aggregate "
-              "query and the percentile queries (app.passage_store.summary_rows):", "",
+              "target day over a year p50 <= 200 ms), and in this process "
+              "(app.passage_store.summary_rows) the aggregate query over the hourly rollup "
+              "and the rest: the histograms' query, the partial hours' passages if any, and "
+              "merging the histograms into p95 in numpy:", "",
               "| query | buckets | passages | reps | HTTP p50 ms | HTTP p95 ms | verdict | "
-              "aggregate ms | p95 queries ms (statements) |",
+              "aggregate ms | histograms and p95 ms (statements) |",
               "|---|---|---|---|---|---|---|---|---|"]
     for c in res["reads"]["summaries"]:
         p50, p95 = _pct(c["times"])
@@ -840,8 +870,10 @@ def compact_plan(text: str) -> str:
 def _load_text(load: dict[str, float]) -> str:
     if "insert_s" not in load:  # an earlier run that recorded the total only
         return f"{load['total_s']:.0f} s (rows, indexes and analyse)"
+    rollup = (f" + {load['rollup_s']:.0f} s hourly rollup (app.passage_rollup.rebuild)"
+              if "rollup_s" in load else "")
     return (f"{load['insert_s']:.0f} s + {load['index_s']:.0f} s indexes + "
-            f"{load['analyze_s']:.0f} s analyse")
+            f"{load['analyze_s']:.0f} s analyse{rollup}")
 
 
 def _revision() -> str:
@@ -876,6 +908,8 @@ def run_backend(backend: str, url: str, db_path: Path | None, sets: list[list[An
         load = (load_sqlite(db_path, synth) if db_path is not None
                     else load_postgres(url, synth, args.pg_load))
         print(f"[{backend}] loaded {rows:,} rows in {time.perf_counter() - t:.0f} s", flush=True)
+        load["rollup_s"] = build_rollups(url)
+        print(f"[{backend}] hourly rollup built in {load['rollup_s']:.1f} s", flush=True)
         load["templates"] = sum(len(s) for s in sets)
         if sidecar is not None:
             sidecar.write_text(json.dumps(load))
@@ -888,7 +922,8 @@ def run_backend(backend: str, url: str, db_path: Path | None, sets: list[list[An
     engine.dispose()
     sizes = (sizes_sqlite(db_path, stored) if db_path is not None
              else sizes_postgres(url, stored))
-    print(f"[{backend}] {stored:,} rows, {sizes['per_row']:.0f} bytes each", flush=True)
+    print(f"[{backend}] {stored:,} rows, {sizes['per_row']:.0f} bytes each, of which the "
+          f"hourly rollup {sizes['rollup_per_row']:.1f}", flush=True)
     engine = create_engine(url)
     with engine.connect() as conn:
         seq0 = conn.execute(text("SELECT min(seq) FROM passages WHERE bridge_id = :b"),
@@ -931,7 +966,7 @@ def run_backend(backend: str, url: str, db_path: Path | None, sets: list[list[An
             "templates": load.get("templates", sum(len(s) for s in sets)), "load": load,
             "sizes": sizes,
             "size_label": "file / rows" if db_path is not None else
-            "pg_total_relation_size(passages) + passage_contexts",
+            "pg_total_relation_size(passages) + passage_contexts + passage_rollups",
             "verdicts": verdicts, "reads": reads, "ingest": ingest, "plans": plans,
             "reps": args.reps, "server": server, "load_before": load_before,
             "load_after": load_after, "speed": speed, "stored": stored,
