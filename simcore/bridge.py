@@ -257,12 +257,12 @@ class BridgeModel:
         if table is None:
             table = self.element_table(shapes)
 
-        def combine(weights: np.ndarray, block: slice) -> np.ndarray:
-            # gathers only the rows of the block: (..., 4 or 2, k) per point
-            return np.einsum("...j,...jk->...k", weights, table[elem, block])
+        def combine(weights: np.ndarray, rows: np.ndarray) -> np.ndarray:
+            return np.einsum("...j,...jk->...k", weights, rows)
 
-        return PointShapes(w=combine(n, slice(4, 8)), w_xx=combine(ddn, slice(4, 8)),
-                           v=combine(n, slice(0, 4)), theta=combine(lin, slice(8, 10)))
+        w_rows = table[elem, 4:8]  # gather only the rows each field needs, (..., 4, k)
+        return PointShapes(w=combine(n, w_rows), w_xx=combine(ddn, w_rows),
+                           v=combine(n, table[elem, 0:4]), theta=combine(lin, table[elem, 8:10]))
 
     def point_shapes(self, x_m: np.ndarray) -> PointShapes:
         """Interpolation rows for points ``x_m``: arrays ``x_m.shape + (n_free,)``."""
