@@ -216,7 +216,7 @@ def hours(rows: Iterable[Mapping[Any, Any]]) -> list[Hour]:
         key = (row["bridge_id"], _micros(row["passed_at"]) // HOUR_US * HOUR_US)
         hour = found.get(key)
         if hour is None:
-            hour = found[key] = Hour(*key, _zero(), {})
+            hour = found[key] = Hour(*key, dict(_ZERO), {})
         columns, counts = hour.columns, hour.counts
         columns["passages"] += 1
         columns[_VERDICT_COLUMN[row["verdict"]]] += 1
@@ -237,9 +237,10 @@ _VERDICT_INDEX = {v: i for i, v in enumerate(VERDICTS)}
 _QUANTITY_COLUMNS = [(q, f"n_{q}", f"max_{q}") for q in QUANTITIES]
 
 
-def _zero() -> dict[str, Any]:
-    return {"passages": 0, **{f"n_{v}": 0 for v in VERDICTS},
-            **{f"n_{q}": 0 for q in QUANTITIES}, **{f"max_{q}": None for q in QUANTITIES}}
+#: The counted columns of an hour without passages.
+_ZERO: dict[str, Any] = {"passages": 0, **{f"n_{v}": 0 for v in VERDICTS},
+                         **{f"n_{q}": 0 for q in QUANTITIES},
+                         **{f"max_{q}": None for q in QUANTITIES}}
 
 
 def merge(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
@@ -253,17 +254,33 @@ def merge(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
 
 
 # Statements built once: building and keying a statement costs more than running it here.
-_ONE = select(passage_rollups_table).where(R.bridge_id == bindparam("b"),
-                                           R.hour == bindparam("h"))
-_SOME = select(passage_rollups_table).where(
-    R.bridge_id == bindparam("b"), R.hour.in_(bindparam("hs", expanding=True))
-).order_by(R.hour)
-_LOCK = {_ONE: _ONE.with_for_update(), _SOME: _SOME.with_for_update()}
 _INSERT = insert(passage_rollups_table)
+_LOCK_ONE = select(passage_rollups_table).where(
+    R.bridge_id == bindparam("b"), R.hour == bindparam("h")).with_for_update()
+_LOCK_SOME = select(passage_rollups_table).where(
+    R.bridge_id == bindparam("b"), R.hour.in_(bindparam("hs", expanding=True))
+).order_by(R.hour).with_for_update()
 _INSERT_EMPTY = postgresql.insert(passage_rollups_table).on_conflict_do_nothing(
     index_elements=["bridge_id", "hour"])
 _UPDATE = update(passage_rollups_table).where(R.bridge_id == bindparam("b_bridge"),
                                               R.hour == bindparam("b_hour"))
+#: The same on SQLite through the driver (the hour as stored: µs since 1970); SQLAlchemy's
+#: execution costs some 0.2 ms a statement here, the driver's 0.02 ms.
+_VALUES = [c.name for c in passage_rollups_table.columns][2:]
+_SQLITE_SELECT = (f"SELECT {', '.join(_VALUES)} FROM passage_rollups "
+                  "WHERE bridge_id = ? AND hour = ?")
+_SQLITE_INSERT = (f"INSERT INTO passage_rollups (bridge_id, hour, {', '.join(_VALUES)}) "
+                  f"VALUES ({', '.join('?' * (2 + len(_VALUES)))})")
+_SQLITE_UPDATE = (f"UPDATE passage_rollups SET {', '.join(f'{c} = ?' for c in _VALUES)} "
+                  "WHERE bridge_id = ? AND hour = ?")
+
+
+def _merged(stored: Mapping[str, Any], hour: Hour) -> dict[str, Any]:
+    """The value columns of a stored rollup row with ``hour``'s passages added."""
+    counts = unpack(stored["histograms"])
+    for k, c in hour.counts.items():
+        counts[k] = counts.get(k, 0) + c
+    return {**merge(stored, hour.columns), "histograms": pack(counts)}
 
 
 def add(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None:
@@ -273,35 +290,44 @@ def add(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None:
     Safe with several processes writing: on PostgreSQL a missing row is inserted empty
     (``ON CONFLICT DO NOTHING``: never a unique violation), then the rows are locked
     (``SELECT ... FOR UPDATE``) and updated, all in key order, so two writers cannot
-    deadlock; SQLite has one writer at a time and the caller's insert holds its write lock.
+    deadlock. SQLite has one writer at a time and the caller's insert holds its write lock;
+    there the statements go to the driver on the caller's connection (SQLAlchemy's events
+    do not see them).
     """
     new = hours(rows)
-    postgres = conn.dialect.name == "postgresql"
-    if postgres:
-        conn.execute(_INSERT_EMPTY, [{"bridge_id": h.bridge_id, "hour": _when(h.start_us),
-                                      **_zero(), "histograms": pack({})} for h in new])
+    if conn.dialect.name == "sqlite":
+        _add_sqlite(conn.connection.driver_connection, new)
+        return
+    conn.execute(_INSERT_EMPTY, [{"bridge_id": h.bridge_id, "hour": _when(h.start_us),
+                                  **_ZERO, "histograms": pack({})} for h in new])
     stored: dict[tuple[str, datetime], Any] = {}
     for bridge_id in sorted({h.bridge_id for h in new}):
         times = [_when(h.start_us) for h in new if h.bridge_id == bridge_id]
-        stmt, params = (_ONE, {"b": bridge_id, "h": times[0]}) if len(times) == 1 else (
-            _SOME, {"b": bridge_id, "hs": times})
-        for row in conn.execute(_LOCK[stmt] if postgres else stmt, params):
+        stmt, params = (_LOCK_ONE, {"b": bridge_id, "h": times[0]}) if len(times) == 1 else (
+            _LOCK_SOME, {"b": bridge_id, "hs": times})
+        for row in conn.execute(stmt, params):
             stored[(row.bridge_id, row.hour)] = row
+    conn.execute(_UPDATE, [
+        {"b_bridge": h.bridge_id, "b_hour": _when(h.start_us),
+         **_merged(stored[(h.bridge_id, _when(h.start_us))]._mapping, h)} for h in new])
+
+
+def _add_sqlite(db: Any, new: Sequence[Hour]) -> None:
+    """:func:`add` on a ``sqlite3`` connection: each hour's row read, then inserted or
+    updated."""
     fresh, changed = [], []
     for h in new:
-        old = stored.get((h.bridge_id, _when(h.start_us)))
+        old = db.execute(_SQLITE_SELECT, (h.bridge_id, h.start_us)).fetchone()
         if old is None:
-            fresh.append(h.row())
-            continue
-        counts = unpack(old.histograms)
-        for k, c in h.counts.items():
-            counts[k] = counts.get(k, 0) + c
-        changed.append({"b_bridge": h.bridge_id, "b_hour": old.hour,
-                        **merge(old._mapping, h.columns), "histograms": pack(counts)})
+            values = {**h.columns, "histograms": pack(h.counts)}
+            fresh.append((h.bridge_id, h.start_us, *(values[c] for c in _VALUES)))
+        else:
+            values = _merged(dict(zip(_VALUES, old, strict=True)), h)
+            changed.append((*(values[c] for c in _VALUES), h.bridge_id, h.start_us))
     if fresh:
-        conn.execute(_INSERT, fresh)
+        db.executemany(_SQLITE_INSERT, fresh)
     if changed:
-        conn.execute(_UPDATE, changed)
+        db.executemany(_SQLITE_UPDATE, changed)
 
 
 def rebuild(conn: Connection | Session, bridge_id: str | None = None) -> int:
