@@ -7,11 +7,12 @@ modes, irregularity, vehicle, iteration and post-processing all included). With
 ``--baseline DIR`` (a directory holding another version's ``simcore`` package, e.g.
 ``git archive a21aec5 simcore | tar -x -C /tmp/car31-before``) the two versions are timed in
 alternating rounds of the same session, so that the shared machine's load hits both alike, and
-their indices are compared. Results go to stdout and, unless ``--no-write``, replace the
-"## car31 passage speed (issue 13)" section of docs/benchmarks.md.
+their indices are compared. Results go to stdout and, with ``--write``, replace the
+"## car31 passage speed (issue 13)" section of docs/benchmarks.md (opt-in, so that
+``make bench``, which runs without a baseline, does not drop the recorded before/after).
 
 Usage: ``.venv/bin/python benchmarks/bench_passage_car31.py [--baseline DIR] [--rounds N]
-[--repeats N] [--no-write]``.
+[--repeats N] [--write]``.
 """
 
 from __future__ import annotations
@@ -93,7 +94,7 @@ def section(results: dict[str, dict], baseline: Path | None, rounds: int, repeat
     command = ".venv/bin/python benchmarks/bench_passage_car31.py"
     if baseline is not None:
         command += f" --baseline {baseline}"
-    command += f" --rounds {rounds} --repeats {repeats}"
+    command += f" --rounds {rounds} --repeats {repeats} --write"
     med = statistics.median(now["wall_s"])
     verdict = "pass" if med <= TARGET_S else "**miss**"
     lines = [
@@ -127,7 +128,7 @@ def main() -> None:
     parser.add_argument("--baseline", type=Path, help="directory holding the 'before' simcore")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--no-write", action="store_true")
+    parser.add_argument("--write", action="store_true", help="record in docs/benchmarks.md")
     args = parser.parse_args()
     trees = {"current": REPO}
     if args.baseline is not None:
@@ -138,7 +139,7 @@ def main() -> None:
     results = measure(trees, args.rounds, args.repeats)
     text = section(results, args.baseline, args.rounds, args.repeats, load)
     print(text)
-    if not args.no_write:
+    if args.write:
         replace_section(HEADING, text)
 
 
