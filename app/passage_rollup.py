@@ -54,6 +54,13 @@ HOUR_US = 3_600_000_000
 _CHUNK = 50_000
 R = passage_rollups_table.c
 P = passages_table.c
+_VERDICT_COLUMN = {v: f"n_{v}" for v in VERDICTS}
+_VERDICT_INDEX = {v: i for i, v in enumerate(VERDICTS)}
+_QUANTITY_COLUMNS = [(q, f"n_{q}", f"max_{q}") for q in QUANTITIES]
+#: The counted columns of an hour without passages.
+_ZERO: dict[str, Any] = {"passages": 0, **{f"n_{v}": 0 for v in VERDICTS},
+                         **{f"n_{q}": 0 for q in QUANTITIES},
+                         **{f"max_{q}": None for q in QUANTITIES}}
 
 
 _COUNT = {1: "B", 2: "H", 4: "I"}
@@ -194,18 +201,13 @@ def _micros(value: datetime | int) -> int:
 
 @dataclass
 class Hour:
-    """The rollup of one bridge-hour: its counted columns (``passages``, ``n_<verdict>``,
-    ``n_<quantity>``, ``max_<quantity>``) and histograms."""
+    """The rollup of one bridge-hour (start in µs since 1970): its counted columns
+    (``passages``, ``n_<verdict>``, ``n_<quantity>``, ``max_<quantity>``) and histograms."""
 
     bridge_id: str
     start_us: int
     columns: dict[str, Any]
     counts: Counts
-
-    def row(self) -> dict[str, Any]:
-        """The ``passage_rollups`` row."""
-        return {"bridge_id": self.bridge_id, "hour": _when(self.start_us),
-                **self.columns, "histograms": pack(self.counts)}
 
 
 def hours(rows: Iterable[Mapping[Any, Any]]) -> list[Hour]:
@@ -230,17 +232,6 @@ def hours(rows: Iterable[Mapping[Any, Any]]) -> list[Hour]:
             k = (i, bin_of(value))
             counts[k] = counts.get(k, 0) + 1
     return [found[k] for k in sorted(found)]
-
-
-_VERDICT_COLUMN = {v: f"n_{v}" for v in VERDICTS}
-_VERDICT_INDEX = {v: i for i, v in enumerate(VERDICTS)}
-_QUANTITY_COLUMNS = [(q, f"n_{q}", f"max_{q}") for q in QUANTITIES]
-
-
-#: The counted columns of an hour without passages.
-_ZERO: dict[str, Any] = {"passages": 0, **{f"n_{v}": 0 for v in VERDICTS},
-                         **{f"n_{q}": 0 for q in QUANTITIES},
-                         **{f"max_{q}": None for q in QUANTITIES}}
 
 
 def merge(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:

@@ -239,7 +239,7 @@ def summary_rows(db: Session, bridge_id: str, since: datetime, until: datetime,
         for r in db.execute(stmt):
             totals[bucket_datetime(r.start)] = dict(r._mapping)
             by_sql_start[r.start] = group(bucket_datetime(r.start))
-        blobs = db.execute(select(start_of, R.histograms).where(*window).order_by(R.hour)).all()
+        blobs = db.execute(select(start_of, R.histograms).where(*window)).all()  # any order
         parts.append(rollup.parse([b.histograms for b in blobs],
                                   [by_sql_start[b.start] for b in blobs]))
     for lo, hi in ((since, min(first, until)), (last, until)):  # disjoint; empty or in an hour

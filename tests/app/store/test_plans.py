@@ -116,7 +116,7 @@ def test_the_summary_reads_a_rollup_key_range(database_url: str, bucket: str) ->
             assert "Index Scan using passage_rollups_pkey" in "\n".join(plan), plan
             cond = next(s for s in plan if "Index Cond" in s)
             assert "bridge_id" in cond and "hour >=" in cond and "hour <" in cond, plan
-    # the histograms in key order; the aggregate sorts its buckets only (GROUP BY a bucket
-    # start: a temporary b-tree of the window's rollup rows on SQLite, a sort of the hashed
-    # buckets on PostgreSQL)
+    # the histograms unsorted (any order merges alike); the aggregate sorts its buckets only
+    # (GROUP BY a bucket start: a temporary b-tree of the window's rollup rows on SQLite, a
+    # sort of the hashed buckets on PostgreSQL)
     assert not any("TEMP B-TREE" in s or "Sort" in s for s in plans[1]), plans[1]
