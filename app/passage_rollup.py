@@ -2,8 +2,9 @@
 
 One ``passage_rollups`` row (app.orm) per bridge and UTC hour with passages: the passage
 count, the count per verdict, and per summary quantity (:data:`QUANTITIES`: each output's
-utilisation and measured value) the number of values ``n_<q>``, their maximum ``max_<q>``
-(both exact) and a log-binned histogram, all in the ``histograms`` blob. The passage writer
+utilisation and measured value) the number of values ``n_<q>`` and their maximum ``max_<q>``
+(both exact), and the log-binned histograms of all quantities packed in one ``histograms``
+blob. The passage writer
 merges each commit's passages into the rows of their hours in the same transaction
 (:func:`add`); :func:`rebuild` recomputes the rows from the stored passages. The archive
 deletes passages but not their rollups, so summaries still cover archived hours.
