@@ -51,6 +51,8 @@ ZERO_BIN = -32768
 _LOWEST, _HIGHEST = -32767, 32767
 _LOG_GAMMA = float(np.log(GAMMA))
 HOUR_US = 3_600_000_000
+#: Records of a blob from which :func:`add_counts` merges in numpy (measured crossover).
+_NUMPY_RECORDS = 150
 #: Rows read at a time by :func:`rebuild`.
 _CHUNK = 50_000
 R = passage_rollups_table.c
@@ -102,8 +104,8 @@ def pack(counts: Counts) -> bytes:
     return struct.pack(fmt, LAYOUT_VERSION, width, *(x for (q, k), c in items for x in (q, k, c)))
 
 
-def unpack(blob: bytes) -> Counts:
-    """Inverse of :func:`pack`.
+def _records(blob: bytes) -> NDArray[Any]:
+    """The records of a blob as a numpy structured array (fields q, k, c).
 
     Raises
     ------
@@ -112,7 +114,48 @@ def unpack(blob: bytes) -> Counts:
     """
     if blob[0] != LAYOUT_VERSION or blob[1] not in _COUNT:
         raise ValueError(f"passage rollup: unknown histogram layout {blob[:2]!r}")
-    return {(q, k): c for q, k, c in struct.iter_unpack(f"<Bh{_COUNT[blob[1]]}", blob[2:])}
+    return np.frombuffer(blob, dtype=_RECORDS[blob[1]], offset=2)
+
+
+def unpack(blob: bytes) -> Counts:
+    """Inverse of :func:`pack`.
+
+    Raises
+    ------
+    ValueError
+        A blob of an unknown layout version or count width.
+    """
+    r = _records(blob)
+    return dict(zip(zip(r["q"].tolist(), r["k"].tolist(), strict=True), r["c"].tolist(),
+                    strict=True))
+
+
+def add_counts(blob: bytes, counts: Counts) -> bytes:
+    """``pack(unpack(blob) + counts)`` in numpy: a busy hour's blob holds a thousand bins,
+    too many to unpack and sort in Python on every commit. The blob's records are sorted and
+    unique, so the few new ones are placed by a binary search. Below
+    :data:`_NUMPY_RECORDS` records Python's dict is the faster way."""
+    old = _records(blob)
+    if len(old) < _NUMPY_RECORDS:
+        merged = unpack(blob)
+        for key, c in counts.items():
+            merged[key] = merged.get(key, 0) + c
+        return pack(merged)
+    keys = (old["q"].astype(np.int64) << 16) + old["k"] - ZERO_BIN
+    total = old["c"].astype(np.int64)
+    new = np.array(sorted(((q << 16) + k - ZERO_BIN, c) for (q, k), c in counts.items()),
+                   dtype=np.int64).reshape(-1, 2)
+    at = np.searchsorted(keys, new[:, 0])
+    hit = at < len(keys)
+    hit[hit] = keys[at[hit]] == new[hit, 0]
+    total[at[hit]] += new[hit, 1]
+    keys = np.insert(keys, at[~hit], new[~hit, 0])
+    total = np.insert(total, at[~hit], new[~hit, 1])
+    top = int(total.max(initial=0))
+    width = 1 if top < 1 << 8 else 2 if top < 1 << 16 else 4
+    out = np.empty(len(keys), dtype=_RECORDS[width])
+    out["q"], out["k"], out["c"] = keys >> 16, (keys & 0xFFFF) + ZERO_BIN, total
+    return bytes((LAYOUT_VERSION, width)) + out.tobytes()
 
 
 @dataclass
@@ -269,10 +312,8 @@ _SQLITE_UPDATE = (f"UPDATE passage_rollups SET {', '.join(f'{c} = ?' for c in _V
 
 def _merged(stored: Mapping[str, Any], hour: Hour) -> dict[str, Any]:
     """The value columns of a stored rollup row with ``hour``'s passages added."""
-    counts = unpack(stored["histograms"])
-    for k, c in hour.counts.items():
-        counts[k] = counts.get(k, 0) + c
-    return {**merge(stored, hour.columns), "histograms": pack(counts)}
+    return {**merge(stored, hour.columns),
+            "histograms": add_counts(stored["histograms"], hour.counts)}
 
 
 def add(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None:
