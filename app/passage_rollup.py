@@ -51,6 +51,10 @@ ZERO_BIN = -32768
 _LOWEST, _HIGHEST = -32767, 32767
 _LOG_GAMMA = float(np.log(GAMMA))
 HOUR_US = 3_600_000_000
+#: Bins of one quantity (int16 bin numbers) and the cells of one dense table of
+#: :meth:`Histograms.p95` (32 MB of float64).
+_BINS = 1 << 16
+_DENSE_CELLS = 4_000_000
 #: Records of a blob from which :func:`add_counts` merges in numpy (measured crossover).
 _NUMPY_RECORDS = 150
 #: Rows read at a time by :func:`rebuild`.
@@ -174,27 +178,52 @@ class Histograms:
         if not parts:
             empty = np.zeros(0, np.int64)
             return Histograms(empty, empty, empty, empty)
+        if len(parts) == 1:
+            return parts[0]
         return Histograms(*(np.concatenate([getattr(p, f) for p in parts])
                             for f in ("group", "quantity", "bin", "count")))
 
     def p95(self) -> dict[tuple[int, int], float]:
         """Per (group, quantity), the upper edge of the bin holding the nearest-rank 95th
-        percentile (the ceil(0.95 n)-th smallest of the n counted values)."""
+        percentile (the ceil(0.95 n)-th smallest of the n counted values).
+
+        Without sorting: the (quantity, bin) pairs present are numbered in their order through
+        a lookup table over every possible pair, the counts summed into a dense (group, pair)
+        table (a chunk of groups at a time, at most :data:`_DENSE_CELLS` cells), and each
+        quantity's run of pairs cumulated along the bins.
+        """
         if not len(self.count):
             return {}
-        key = (self.group << 24) | (self.quantity << 16) | (self.bin - ZERO_BIN)
-        # stable: a run-merging sort, fast on hours that come sorted one after another
-        order = np.argsort(key, kind="stable")
-        key = key[order]
-        total = np.cumsum(self.count[order])
-        pair = key >> 16
-        first = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])
-        base = np.r_[0, total][first]
-        n = total[np.r_[first[1:], len(pair)] - 1] - base
-        pos = np.searchsorted(total, base + (95 * n + 99) // 100, side="left")
-        edges = upper_edges((key[pos] & 0xFFFF) + ZERO_BIN)
-        return {(int(p >> 8), int(p & 0xFF)): float(e)
-                for p, e in zip(pair[first], edges, strict=True)}
+        pair = self.quantity * _BINS + (self.bin - ZERO_BIN)
+        present = np.flatnonzero(np.bincount(pair, minlength=len(QUANTITIES) * _BINS))
+        column = np.empty(len(QUANTITIES) * _BINS, np.int64)
+        column[present] = np.arange(len(present))
+        column = column[pair]
+        width = len(present)
+        runs = np.searchsorted(present // _BINS, np.arange(len(QUANTITIES) + 1))
+        edges = upper_edges(present % _BINS + ZERO_BIN)
+        n_groups = int(self.group.max()) + 1
+        chunk = max(1, _DENSE_CELLS // width)
+        out: dict[tuple[int, int], float] = {}
+        for g0 in range(0, n_groups, chunk):
+            rows = min(chunk, n_groups - g0)
+            picked = slice(None) if rows == n_groups else (
+                (self.group >= g0) & (self.group < g0 + rows))
+            dense = np.bincount((self.group[picked] - g0) * width + column[picked],
+                                weights=self.count[picked], minlength=rows * width)
+            dense = dense.reshape(rows, width)  # float64: exact for counts below 2**53
+            for q in range(len(QUANTITIES)):
+                lo, hi = runs[q], runs[q + 1]
+                if lo == hi:
+                    continue
+                cum = np.cumsum(dense[:, lo:hi], axis=1)
+                n = cum[:, -1].astype(np.int64)
+                has = np.flatnonzero(n)
+                rank = (95 * n[has] + 99) // 100
+                at = np.argmax(cum[has] >= rank[:, None], axis=1)
+                for g, e in zip((has + g0).tolist(), edges[lo + at].tolist(), strict=True):
+                    out[(g, q)] = e
+        return out
 
     @staticmethod
     def of(counts: Counts, group: int) -> Histograms:

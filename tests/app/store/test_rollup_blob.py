@@ -3,6 +3,7 @@ definition pack(unpack(blob) + counts), on both of its paths (dict and numpy).""
 
 from __future__ import annotations
 
+import math
 import random
 
 import pytest
@@ -29,3 +30,29 @@ def test_adding_counts_to_a_blob_is_the_packed_sum(stored: int) -> None:
         merged = add_counts(pack(old), new)
         assert merged == pack(expected)
         assert unpack(merged) == expected
+
+
+@pytest.mark.parametrize("cells", [4_000_000, 50])  # one dense table; a chunk of groups each
+def test_p95_is_the_upper_edge_of_the_nearest_rank_bin(
+        cells: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Histograms.p95 against the definition: expand each (group, quantity)'s counts, sort,
+    take the ceil(0.95 n)-th smallest bin, its upper edge (GAMMA ** bin; 0 for ZERO_BIN)."""
+    import numpy as np
+
+    from app import passage_rollup as rollup
+
+    monkeypatch.setattr(rollup, "_DENSE_CELLS", cells)
+    rng = np.random.default_rng(3)
+    n = 5000
+    hist = rollup.Histograms(rng.integers(0, 40, n), rng.integers(0, 12, n),
+                             rng.choice(np.r_[ZERO_BIN, 32767, rng.integers(-400, 400, 60)], n),
+                             rng.integers(1, 9, n))
+    got = hist.p95()
+    expected = {}
+    for g, q in {(int(a), int(b)) for a, b in zip(hist.group, hist.quantity, strict=True)}:
+        mine = (hist.group == g) & (hist.quantity == q)
+        values = np.sort(np.repeat(hist.bin[mine], hist.count[mine]))
+        k = int(values[-(-95 * len(values) // 100) - 1])
+        expected[(g, q)] = 0.0 if k == ZERO_BIN else math.inf if k == 32767 else (
+            rollup.upper_edges(np.array([k]))[0])
+    assert got == expected
