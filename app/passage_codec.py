@@ -19,6 +19,7 @@ before anything is stored.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import struct
@@ -122,11 +123,20 @@ def _unpack_floats(data: bytes, n: int, characteristic: list[float]
     same = int.from_bytes(data[1 + width:1 + 2 * width], "little")
     k = n - (null | same).bit_count()
     start = 1 + 2 * width
-    rest = iter(struct.unpack_from(f"<{k}d", data, start))
+    source = (*struct.unpack_from(f"<{k}d", data, start), *characteristic, None)
+    return [source[i] for i in _float_sources(n, null, same)], start + 8 * k
+
+
+@functools.lru_cache(maxsize=4096)
+def _float_sources(n: int, null: int, same: int) -> tuple[int, ...]:
+    """Where each of the ``n`` values of a packed detail comes from, as indices into (the
+    stored floats, the responses' characteristic values, None): masks repeat from passage
+    to passage, so each pair is worked out once."""
+    k = n - (null | same).bit_count()
     per = len(DETAIL_FLOATS)
-    values = [None if null >> i & 1 else characteristic[i // per] if same >> i & 1
-              else next(rest) for i in range(n)]
-    return values, start + 8 * k
+    stored = iter(range(k))
+    return tuple(k + n // per if null >> i & 1 else k + i // per if same >> i & 1
+                 else next(stored) for i in range(n))
 
 
 def _mask(bits: list[bool]) -> bytes:
@@ -259,7 +269,7 @@ def decode(row: Mapping[str, Any], body: Mapping[str, Any]) -> dict[str, Any]:
     n = len(shapes) * len(DETAIL_FLOATS)
     columns = [_COLUMNS[s["name"]] for s in shapes]
     floats, end = _unpack_floats(detail, n, [row[c[1]] for c in columns])
-    reason, warnings, anomalies = json.loads(_decompress(detail[end:]))
+    reason, warnings, anomalies = json.loads(_decompress(detail[end:]).decode())
     responses = []
     for i, (shape, (value, characteristic, utilisation, measured)) in enumerate(
             zip(shapes, columns, strict=True)):
