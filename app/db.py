@@ -52,10 +52,14 @@ def make_sessionmaker(engine: Engine) -> sessionmaker[Session]:
     return sessionmaker(engine, expire_on_commit=False)
 
 
-def session_scope(factory: sessionmaker[Session]) -> Iterator[Session]:
-    """Yield a session that is always closed (FastAPI dependency body)."""
-    with factory() as session:
-        yield session
+def answers(engine: Engine) -> bool:
+    """Whether the database answers a ``SELECT 1`` (readiness probe)."""
+    try:
+        with engine.connect() as conn:
+            conn.execute(text("SELECT 1"))
+    except Exception:
+        return False
+    return True
 
 
 def migrate(url: str) -> None:

@@ -142,13 +142,6 @@ class ServiceUnavailable(DomainError):
     error = "unavailable"
 
 
-class PayloadTooLarge(DomainError):
-    """The request body exceeds the configured cap."""
-
-    status_code = 413
-    error = "payload_too_large"
-
-
 def problem(
     status: int,
     error: str,

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 from fastapi.concurrency import run_in_threadpool
-from sqlalchemy import text
 
+from app import db
 from app.deps import RuntimeDep
 from app.errors import ServiceUnavailable
-from app.runtime import Runtime
 from app.schemas.common import error_responses
 
 router = APIRouter(prefix="/health", tags=["health"], responses=error_responses())
@@ -20,21 +19,12 @@ async def live() -> dict[str, str]:
     return {"status": "live"}
 
 
-def _db_ok(rt: Runtime) -> bool:
-    try:
-        with rt.engine.connect() as conn:
-            conn.execute(text("SELECT 1"))
-    except Exception:
-        return False
-    return True
-
-
 @router.get("/ready", responses=error_responses(503))
 async def ready(rt: RuntimeDep) -> dict[str, object]:
     """Ready when the database answers, the passage writer's last commit succeeded and at
     least one model is loaded (503 otherwise; a failed commit, e.g. on a full disk, keeps it
     503 until a commit succeeds again)."""
-    if not await run_in_threadpool(_db_ok, rt):
+    if not await run_in_threadpool(db.answers, rt.engine):
         raise ServiceUnavailable("database not reachable")
     if rt.writer.last_failure is not None:
         raise ServiceUnavailable(
