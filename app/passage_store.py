@@ -239,9 +239,10 @@ def summary_rows(db: Session, bridge_id: str, since: datetime, until: datetime,
         for r in db.execute(stmt):
             totals[bucket_datetime(r.start)] = dict(r._mapping)
             by_sql_start[r.start] = group(bucket_datetime(r.start))
-        blobs = db.execute(select(start_of, R.histograms).where(*window)).all()  # any order
-        parts.append(rollup.parse([b.histograms for b in blobs],
-                                  [by_sql_start[b.start] for b in blobs]))
+        blobs = db.execute(select(start_of, R.histograms).where(*window)).all()
+        if blobs:  # any order; unpacked as tuples (a Row's attribute access is slower)
+            starts, histograms = zip(*blobs, strict=True)
+            parts.append(rollup.parse(histograms, [by_sql_start[s] for s in starts]))
     for lo, hi in ((since, min(first, until)), (last, until)):  # disjoint; empty or in an hour
         if lo >= hi:
             continue
