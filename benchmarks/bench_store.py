@@ -654,12 +654,13 @@ def python_speed_ms() -> float:
 def in_process(url: str, cases: list[dict[str, Any]], reps: int = 5) -> None:
     """Add to each listing case the medians (ms) of the service's parts of one page, run in
     this process on a quiet server: the SQL (execute and fetch 101 rows), the answers'
-    decoding (app.passage_store.answers) and the JSON encoding of the page."""
+    decoding (app.passage_store.answers) and the JSON encoding of the page (orjson, as the
+    server: app.passage_codec.page_json)."""
     from sqlalchemy import create_engine
     from sqlalchemy.orm import Session
 
     from app import passage_store as store
-    from app.passage_codec import answer_json
+    from app.passage_codec import page_json
     from app.schemas.passages import decode_cursor
 
     engine = create_engine(url)
@@ -679,7 +680,7 @@ def in_process(url: str, cases: list[dict[str, Any]], reps: int = 5) -> None:
                 t1 = time.perf_counter()
                 answers = store.answers(session, rows[:limit])
                 t2 = time.perf_counter()
-                answer_json({"items": answers, "next_cursor": None})
+                page_json({"items": answers, "next_cursor": None})
                 t3 = time.perf_counter()
                 parts.append(((t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3))
             case["parts"] = tuple(statistics.median(x[i] for x in parts[1:]) for i in range(3))
