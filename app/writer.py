@@ -153,6 +153,7 @@ class PassageWriter:
 
     def _commit(self, batch: list[_Item]) -> None:
         monitoring = [item.monitoring for item in batch if item.monitoring is not None]
+        rows = [row for item in batch for row in item.rows]
         contexts = {cid: body for item in batch for cid, body in item.contexts.items()
                     if cid not in self._stored_contexts}
         started = time.perf_counter()
@@ -160,9 +161,8 @@ class PassageWriter:
             with self._monitor.lock if monitoring else nullcontext():
                 with self._engine.begin() as conn:
                     insert_contexts(conn, contexts)
-                    conn.execute(insert(passages_table),
-                                 [row for item in batch for row in item.rows])
-                    passage_rollup.add(conn, [row for item in batch for row in item.rows])
+                    conn.execute(insert(passages_table), rows)
+                    passage_rollup.add(conn, rows)
                     staged = self._monitor.stage(conn, monitoring) if monitoring else None
                 if staged is not None:
                     self._monitor.apply(staged)
@@ -185,9 +185,7 @@ class PassageWriter:
             return
         self.last_failure = None
         if self.metrics is not None:
-            self.metrics.committed(
-                time.perf_counter() - started, [row for item in batch for row in item.rows]
-            )
+            self.metrics.committed(time.perf_counter() - started, rows)
         self._resolve(batch, None)
 
     def _observe_failure(self, started: float, outcome: str, failure: str | None) -> None:
