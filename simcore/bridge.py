@@ -1,4 +1,4 @@
-"""3D Euler-Bernoulli beam model of the simply supported box girder (paper 2.2, Table 2).
+"""3D Euler-Bernoulli beam model of the box girder (paper 2.2, Table 2), over 1 to 3 spans.
 
 Degrees of freedom per node, in this order (see docs/physics.md for the sign conventions):
 
@@ -9,8 +9,12 @@ Degrees of freedom per node, in this order (see docs/physics.md for the sign con
 ``t``   torsion angle theta [rad]; a deck point at lateral offset y moves down by ``y * theta``
         and a point at height h above the shear centre moves laterally by ``h * theta``.
 
-Fork supports at both ends fix v, w and theta; slopes are free. Hermite cubics for bending,
-linear interpolation for torsion, consistent mass matrices (translational and polar).
+The model is built from parts: the element matrices; the mesh (``n_elements`` equal elements
+per span, so every support is a node); the supports as data (:class:`Support`: a fork support
+fixes v, w and theta at its node, slopes stay free and, over an interior pier, continuous); the
+assembly; the modes and Rayleigh damping; and the observation points (:class:`ObservationPoint`,
+the mid-span of every span) where the results are reported. Hermite cubics for bending, linear
+interpolation for torsion, consistent mass matrices (translational and polar).
 The module returns matrices, mode shapes and load/shape interpolation; it knows no solver.
 """
 
@@ -47,13 +51,16 @@ def _bending_mass(m: float, le: float) -> np.ndarray:
     )
 
 
-def hermite(xi: np.ndarray, le: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def hermite(xi: np.ndarray, le: float | np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Hermite shape functions and their x-derivatives at local coordinate ``xi`` in [0, 1].
 
+    ``le`` is the element length [m], one for all points or one per point (``xi``'s shape).
     Returns arrays of shape ``xi.shape + (4,)`` for N, dN/dx and d2N/dx2, ordered like the
     element's (u1, u1', u2, u2').
     """
     x = np.asarray(xi, dtype=float)[..., None]
+    le = np.asarray(le, dtype=float)[..., None]
     n = np.concatenate(
         [1 - 3 * x**2 + 2 * x**3, le * (x - 2 * x**2 + x**3), 3 * x**2 - 2 * x**3,
          le * (-(x**2) + x**3)], axis=-1)
@@ -102,20 +109,85 @@ class PointShapes:
     theta: np.ndarray  #: torsion angle
 
 
+@dataclass(frozen=True)
+class Support:
+    """A support of the girder: the DOFs it fixes at its node."""
+
+    x_m: float  #: position along the girder [m]
+    node: int  #: FE node at ``x_m``
+    #: Fixed DOFs of the node; a fork support (the default) fixes v, w and theta.
+    fixed: tuple[int, ...] = (V, W, T)
+
+
+@dataclass(frozen=True)
+class ObservationPoint:
+    """A point where the results are reported: the mid-span of span ``span``."""
+
+    name: str  #: ``"midspan_<span>"``, e.g. ``"midspan_1"``
+    x_m: float  #: position along the girder [m]
+    span: int  #: span number, 1 for the leftmost
+
+
+@dataclass(frozen=True)
+class ElementLocation:
+    """Where points lie in the mesh, arrays of the points' shape."""
+
+    element: np.ndarray  #: element index (int)
+    xi: np.ndarray  #: local coordinate in [0, 1]
+    length_m: np.ndarray  #: length of that element [m]
+
+
 class BridgeModel:
-    """Finite-element model of a simply supported girder built from a :class:`BridgeConfig`."""
+    """Finite-element model of a girder over 1 to 3 spans built from a :class:`BridgeConfig`.
+
+    Every span has ``config.n_elements`` equal elements; the supports sit at both ends and over
+    every interior pier (``support_x_m``).
+    """
 
     def __init__(self, config: BridgeConfig) -> None:
         self.config = config
-        self.n_elements = config.n_elements
-        self.element_length_m = config.span_m / config.n_elements
-        self.node_x_m = np.linspace(0.0, config.span_m, config.n_elements + 1)
+        self.spans_m = config.span_lengths_m
+        self.length_m = config.total_length_m
+        n_per_span = config.n_elements
+        self.n_elements = n_per_span * len(self.spans_m)
+        #: Positions of the supports [m]: 0, the piers, the total length.
+        self.support_x_m = np.concatenate([[0.0], np.cumsum(self.spans_m)])
+        self.support_x_m[-1] = self.length_m
+        #: (n_elements,) length of every element [m], equal within a span.
+        self.element_lengths_m = np.repeat([s / n_per_span for s in self.spans_m], n_per_span)
+        pieces = [np.linspace(a, b, n_per_span + 1)[:-1]
+                  for a, b in zip(self.support_x_m[:-1], self.support_x_m[1:], strict=True)]
+        self.node_x_m = np.concatenate([*pieces, [self.length_m]])
+        self.supports = tuple(Support(float(x), k * n_per_span)
+                              for k, x in enumerate(self.support_x_m))
+        self.observation_points = tuple(
+            ObservationPoint(f"midspan_{k + 1}", float(a + 0.5 * s), k + 1)
+            for k, (a, s) in enumerate(zip(self.support_x_m[:-1], self.spans_m, strict=True)))
         n_nodes = self.node_x_m.size
-        fixed = [node * DOFS_PER_NODE + d for node in (0, n_nodes - 1) for d in (V, W, T)]
+        fixed = [sup.node * DOFS_PER_NODE + d for sup in self.supports for d in sup.fixed]
         self.n_dofs_total = n_nodes * DOFS_PER_NODE
         self.free_dofs = np.setdiff1d(np.arange(self.n_dofs_total), fixed)
-        self._full_to_free = -np.ones(self.n_dofs_total, dtype=int)
-        self._full_to_free[self.free_dofs] = np.arange(self.free_dofs.size)
+
+    # ------------------------------------------------------------------ geometry
+    def on_bridge(self, x_m: np.ndarray) -> np.ndarray:
+        """Whether points ``x_m`` [m] lie on the girder, ``0 <= x <= length_m`` (bool array)."""
+        x = np.asarray(x_m, dtype=float)
+        return (x >= 0.0) & (x <= self.length_m)
+
+    def locate(self, x_m: np.ndarray) -> ElementLocation:
+        """Element, local coordinate and element length of points ``x_m`` on the girder.
+
+        A point on a node belongs to the element to its right (the last node to the last
+        element); points off the girder are clipped to the end elements.
+        """
+        x = np.asarray(x_m, dtype=float)
+        n_per_span = self.config.n_elements
+        span = np.searchsorted(self.support_x_m[1:-1], x, side="right")
+        le = self.element_lengths_m[span * n_per_span]
+        local = x - self.support_x_m[span]
+        within = np.clip(np.floor(local / le).astype(int), 0, n_per_span - 1)
+        elem = np.clip(span * n_per_span + within, 0, self.n_elements - 1)
+        return ElementLocation(elem, local / le - within, le)
 
     # ------------------------------------------------------------------ section properties
     @property
@@ -136,21 +208,25 @@ class BridgeModel:
                 + c.extra_mass_kg_m * c.deck_width_m**2 / 12.0)
 
     # ------------------------------------------------------------------ matrices
-    @cached_property
-    def _matrices(self) -> tuple[np.ndarray, np.ndarray]:
+    def _element_matrices(self, le: float) -> tuple[tuple[np.ndarray, ...], ...]:
+        """((kb_v, kb_w, kt), (mb, mt)) of one element of length ``le`` [m]."""
         c = self.config
-        le = self.element_length_m
-        m = c.mass_per_length_kg_m
         kb_w = _bending_stiffness(c.elastic_modulus_pa * c.inertia_vertical_m4, le)
         kb_v = _bending_stiffness(c.elastic_modulus_pa * c.inertia_lateral_m4, le)
-        mb = _bending_mass(m, le)
+        mb = _bending_mass(c.mass_per_length_kg_m, le)
         gj = self.shear_modulus_pa * c.torsion_constant_m4
         kt = (gj / le) * np.array([[1.0, -1.0], [-1.0, 1.0]])
         mt = (self.polar_mass_kg_m * le / 6.0) * np.array([[2.0, 1.0], [1.0, 2.0]])
+        return (kb_v, kb_w, kt), (mb, mt)
+
+    @cached_property
+    def _matrices(self) -> tuple[np.ndarray, np.ndarray]:
         n = self.n_dofs_total
         k_full = np.zeros((n, n))
         m_full = np.zeros((n, n))
+        per_span = [self._element_matrices(s / self.config.n_elements) for s in self.spans_m]
         for e in range(self.n_elements):
+            (kb_v, kb_w, kt), (mb, mt) = per_span[e // self.config.n_elements]
             a, b = e * DOFS_PER_NODE, (e + 1) * DOFS_PER_NODE
             for (d1, d2), kk in (((V, DV), kb_v), ((W, DW), kb_w)):
                 idx = np.array([a + d1, a + d2, b + d1, b + d2])
@@ -246,10 +322,10 @@ class BridgeModel:
         :meth:`element_table` of ``shapes`` to reuse it across calls.
         """
         x = np.asarray(x_m, dtype=float)
-        le = self.element_length_m
-        on = (x >= 0.0) & (x <= self.config.span_m)
-        elem = np.clip(np.floor(x / le).astype(int), 0, self.n_elements - 1)
-        xi = np.where(on, x / le - elem, 0.0)
+        on = self.on_bridge(x)
+        where = self.locate(x)
+        elem, le = where.element, where.length_m
+        xi = np.where(on, where.xi, 0.0)
         n, _, ddn = hermite(xi, le)
         lin = np.stack([1 - xi, xi], axis=-1)
         scale = on[..., None].astype(float)
@@ -268,9 +344,32 @@ class BridgeModel:
         """Interpolation rows for points ``x_m``: arrays ``x_m.shape + (n_free,)``."""
         return self.fields_at(x_m, np.eye(self.free_dofs.size))
 
-    def midspan_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Rows giving (w, v, theta) of the girder axis at mid-span from the free DOFs."""
-        s = self.point_shapes(np.array([self.config.span_m / 2]))
+    def slopes_at(self, x_m: np.ndarray, table: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x-derivatives (dw/dx, dv/dx, dtheta/dx) [1/m] at points ``x_m`` on the girder.
+
+        ``table`` is the :meth:`element_table` of a basis ``(n_elements, 10, k)``; the arrays
+        are ``(x_m.size, k)`` (the torsion slope is the element's constant one).
+        """
+        where = self.locate(np.asarray(x_m, dtype=float).reshape(-1))
+        elem, le = where.element, where.length_m
+        _, dn, _ = hermite(where.xi, le)
+
+        def gather(block: slice) -> np.ndarray:
+            return np.einsum("ij,ijk->ik", dn, table[elem, block])
+
+        return (gather(slice(4, 8)), gather(slice(0, 4)),
+                (table[elem, 9] - table[elem, 8]) / le[:, None])
+
+    def observation_rows(self) -> PointShapes:
+        """Rows giving w, v, theta (and w_xx) of the girder axis at every observation point
+        from the free DOFs, arrays ``(n_points, n_free)``."""
+        return self.point_shapes(np.array([p.x_m for p in self.observation_points]))
+
+    def midspan_rows(self, span: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rows giving (w, v, theta) of the girder axis at the mid-span of ``span`` (1 for the
+        leftmost) from the free DOFs."""
+        s = self.point_shapes(np.array([self.observation_points[span - 1].x_m]))
         return s.w[0], s.v[0], s.theta[0]
 
     def static_deflection(self, force: np.ndarray) -> np.ndarray:

@@ -14,7 +14,16 @@ import sys
 from pathlib import Path
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializerFunctionWrapHandler,
+    ValidationError,
+    field_validator,
+    model_serializer,
+    model_validator,
+)
 
 from simcore.vocabulary import IrregularitySpectrum, SolverMethod, TrainModel
 
@@ -25,10 +34,26 @@ class _Frozen(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-class BridgeConfig(_Frozen):
-    """Simply supported box girder (paper Table 2)."""
+#: Number of spans a continuous girder may have.
+MAX_SPANS = 3
+#: Largest length of one span [m] (the bound of ``span_m`` and of every ``spans_m`` entry).
+MAX_SPAN_M = 200.0
 
-    span_m: float = Field(23.1, gt=0, le=200)
+
+class BridgeConfig(_Frozen):
+    """Box girder over one span (paper Table 2) or continuous over 2 or 3 spans.
+
+    ``span_m`` is the length of a simply supported girder; ``spans_m`` the span lengths of a
+    continuous one, left to right (fork supports at both ends and over every interior pier).
+    A one-entry ``spans_m`` is the same bridge as ``span_m`` and is stored as ``span_m``
+    (``spans_m`` null), so a single-span config dumps exactly as before; with 2 or 3 spans
+    ``span_m`` is null. ``n_elements`` counts the beam elements of every span.
+    """
+
+    #: Length of a single span; null when ``spans_m`` describes a continuous girder.
+    span_m: float | None = Field(23.1, gt=0, le=MAX_SPAN_M)
+    #: Span lengths of a continuous girder (2 or 3 entries, each > 0 and <= 200 m).
+    spans_m: tuple[float, ...] | None = Field(None, min_length=1, max_length=MAX_SPANS)
     elastic_modulus_pa: float = Field(3.45e10, gt=1e9, le=1e12)
     poisson_ratio: float = Field(0.2, ge=0, lt=0.5)
     area_m2: float = Field(8.494, gt=0, le=100)
@@ -47,6 +72,68 @@ class BridgeConfig(_Frozen):
     deck_width_m: float = Field(13.1, gt=0, le=100)
     #: Height of the rail head above the girder's shear centre (lever arm of lateral wheel forces).
     rail_height_above_shear_centre_m: float = Field(1.3, ge=0, le=20)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _one_span_form(cls, data: Any) -> Any:
+        """Store one span as ``span_m``; with 2 or 3 ``spans_m`` an omitted ``span_m`` is null.
+
+        Raises
+        ------
+        ValueError
+            If ``span_m`` is given with 2 or 3 spans, or disagrees with a one-entry
+            ``spans_m`` (the entries themselves are checked by :meth:`_span_lengths`).
+        """
+        if not isinstance(data, dict) or data.get("spans_m") is None:
+            return data
+        spans = data["spans_m"]
+        if not isinstance(spans, list | tuple) or len(spans) != 1:
+            if isinstance(spans, list | tuple) and len(spans) > 1:
+                if data.get("span_m") is not None:
+                    raise ValueError(
+                        f"span_m is the length of a single span; with {len(spans)} spans in "
+                        "spans_m give spans_m only (or span_m null)")
+                return {**data, "span_m": None}
+            return data  # not a list, or empty: the field validation reports it
+        given = data.get("span_m")
+        if given is not None and given != spans[0]:
+            raise ValueError(f"span_m = {given!r} and spans_m = {list(spans)!r} disagree; "
+                             "give one of them")
+        return {**data, "span_m": spans[0], "spans_m": None}
+
+    @field_validator("spans_m")
+    @classmethod
+    def _span_lengths(cls, value: tuple[float, ...] | None) -> tuple[float, ...] | None:
+        if value is not None and any(not (0.0 < v <= MAX_SPAN_M) for v in value):
+            raise ValueError(f"each span length must be > 0 and <= {MAX_SPAN_M:g} m")
+        return value
+
+    @model_validator(mode="after")
+    def _some_span(self) -> BridgeConfig:
+        if self.span_m is None and self.spans_m is None:
+            raise ValueError("give span_m (one span) or spans_m (2 or 3 spans)")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """The fields, without ``spans_m`` for a single span (today's dump of such a bridge)."""
+        data: dict[str, Any] = handler(self)
+        if self.spans_m is None:
+            data.pop("spans_m", None)
+        return data
+
+    @property
+    def span_lengths_m(self) -> tuple[float, ...]:
+        """Length of every span, left to right [m] (one entry for a simply supported girder)."""
+        if self.spans_m is not None:
+            return self.spans_m
+        assert self.span_m is not None  # _some_span
+        return (self.span_m,)
+
+    @property
+    def total_length_m(self) -> float:
+        """Length of the girder between its end supports, the sum of the spans [m]."""
+        return float(sum(self.span_lengths_m))
 
     @property
     def mass_per_length_kg_m(self) -> float:

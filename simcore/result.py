@@ -3,6 +3,11 @@
 Every train model's solver fills the same :class:`PassageResult`; vehicle models add their
 indices to ``vehicle_indices``, irregularity statistics to ``irregularity_statistics`` and
 extra histories (e.g. car-body accelerations) to ``extra_histories``.
+
+The bridge is observed at the mid-span of every span (:class:`ObservationHistories`). The
+``midspan_*`` histories are those of the governing point of each quantity, the one with the
+largest maximum (:meth:`ObservationHistories.governing`), so their maxima are the maxima over
+the spans; for a single span they are its mid-span's.
 """
 
 from __future__ import annotations
@@ -15,13 +20,46 @@ import numpy as np
 
 from simcore.config import PassageConfig
 
+#: Quantities of :class:`ObservationHistories` and how their maximum is taken: the signed
+#: maximum (downward positive) for the vertical displacements, the largest magnitude otherwise.
+OBSERVED: dict[str, bool] = {"displacement_m": False, "displacement_under_track_m": False,
+                             "lateral_displacement_m": True, "acceleration_m_s2": True}
+
+
+@dataclass(frozen=True)
+class ObservationHistories:
+    """Bridge histories at the observation points, arrays ``(n_steps, n_points)``.
+
+    The points are the mid-spans, one per span, left to right (names ``midspan_1``, ...).
+    """
+
+    names: tuple[str, ...]
+    x_m: tuple[float, ...]  #: position of every point along the girder [m]
+    spans: tuple[int, ...]  #: span of every point, 1 for the leftmost
+    displacement_m: np.ndarray  #: vertical, girder axis, downward positive
+    displacement_under_track_m: np.ndarray  #: vertical under the loaded track (w + e theta)
+    lateral_displacement_m: np.ndarray  #: lateral, girder axis
+    acceleration_m_s2: np.ndarray  #: vertical deck acceleration, girder axis, low-pass filtered
+    acceleration_raw_m_s2: np.ndarray  #: the same before filtering
+
+    def maxima(self, quantity: str) -> np.ndarray:
+        """``(n_points,)`` maximum of a quantity of :data:`OBSERVED` at every point."""
+        values = getattr(self, quantity)
+        return np.max(np.abs(values) if OBSERVED[quantity] else values, axis=0)
+
+    def governing(self) -> dict[str, int]:
+        """Index of the point with the largest maximum of every quantity of :data:`OBSERVED`
+        (the first of equal ones)."""
+        return {q: int(np.argmax(self.maxima(q))) for q in OBSERVED}
+
 
 @dataclass
 class PassageResult:
     """Histories and indices of one train passage.
 
     Histories are ``(n_steps,)`` arrays on ``time_s`` unless stated; vertical quantities are
-    downward positive, all on the girder axis at mid-span unless named otherwise.
+    downward positive, all on the girder axis at mid-span unless named otherwise (on a
+    continuous girder at the mid-span that governs each quantity, see :attr:`observations`).
     """
 
     config: PassageConfig
@@ -56,6 +94,8 @@ class PassageResult:
     irregularity_band_m: tuple[float, float] | None = None
     #: Further named histories saved with :meth:`save_histories`.
     extra_histories: dict[str, np.ndarray] = field(default_factory=dict)
+    #: Histories at every observation point (the ``midspan_*`` ones are the governing columns).
+    observations: ObservationHistories | None = None
 
     def summary(self) -> dict[str, Any]:
         """Indices of DESIGN.md section 3 as a JSON-serialisable dict.
@@ -64,6 +104,13 @@ class PassageResult:
         (EN 1990 A2, up to :math:`f_{max}`); ``acceleration_filter_cutoff_hz`` the cut-off of
         the low-pass filter that defines it (docs/physics.md, "Mode cut-off"). With wheel
         loads (car31, sprung mass) ``wheel_lift_off`` flags a negative wheel load.
+
+        A continuous girder adds the maxima of every span, ``max_midspan_displacement_by_span_m``,
+        ``max_midspan_displacement_under_track_by_span_m``,
+        ``max_midspan_lateral_displacement_by_span_m`` and ``max_deck_acceleration_by_span_m_s2``
+        (lists, left to right), and the span that governs the displacement and the acceleration,
+        ``governing_span_displacement`` and ``governing_span_acceleration`` (1 for the
+        leftmost); the ``max_*`` indices above are the maxima over the spans.
         """
         out: dict[str, Any] = {
             "train_model": self.config.train.model,
@@ -89,6 +136,22 @@ class PassageResult:
         if "min_wheel_load_n" in self.vehicle_indices:
             out["wheel_lift_off"] = self.wheel_lift_off
         out.update({k: float(v) for k, v in self.irregularity_statistics.items()})
+        out.update(self._span_summary())
+        return out
+
+    def _span_summary(self) -> dict[str, Any]:
+        """Per-span maxima and governing spans of a continuous girder (empty for one span)."""
+        obs = self.observations
+        if obs is None or len(obs.names) < 2:
+            return {}
+        names = {"displacement_m": "max_midspan_displacement_by_span_m",
+                 "displacement_under_track_m": "max_midspan_displacement_under_track_by_span_m",
+                 "lateral_displacement_m": "max_midspan_lateral_displacement_by_span_m",
+                 "acceleration_m_s2": "max_deck_acceleration_by_span_m_s2"}
+        out: dict[str, Any] = {key: [float(v) for v in obs.maxima(q)] for q, key in names.items()}
+        governing = obs.governing()
+        out["governing_span_displacement"] = obs.spans[governing["displacement_m"]]
+        out["governing_span_acceleration"] = obs.spans[governing["acceleration_m_s2"]]
         return out
 
     @property
@@ -103,7 +166,11 @@ class PassageResult:
         return bool(self.vehicle_indices.get("min_wheel_load_n", 0.0) < 0.0)
 
     def histories(self) -> dict[str, np.ndarray]:
-        """Every history by name (the arrays :meth:`save_histories` writes)."""
+        """Every history by name (the arrays :meth:`save_histories` writes).
+
+        A continuous girder adds ``observation_displacement_m`` and
+        ``observation_deck_acceleration_m_s2``, ``(n_steps, n_spans)``: every span's mid-span.
+        """
         out = {
             "time_s": self.time_s,
             "midspan_displacement_m": self.midspan_displacement_m,
@@ -116,6 +183,9 @@ class PassageResult:
         if self.iteration_midspan_displacement_m:
             out["iteration_midspan_displacement_m"] = np.stack(
                 self.iteration_midspan_displacement_m)
+        if self.observations is not None and len(self.observations.names) > 1:
+            out["observation_displacement_m"] = self.observations.displacement_m
+            out["observation_deck_acceleration_m_s2"] = self.observations.acceleration_m_s2
         out.update(self.extra_histories)
         return out
 

@@ -57,7 +57,7 @@ def passage_fields() -> dict[str, tuple[FieldInfo, Any]]:
             if isinstance(annotation, type) and issubclass(annotation, BaseModel):
                 walk(annotation, f"{prefix}{name}.", defaults[name])
             else:
-                out[prefix + name] = (info, defaults[name])
+                out[prefix + name] = (info, defaults.get(name))  # spans_m: dumped if set
 
     walk(PassageConfig, "", PassageConfig().model_dump(mode="json"))
     return out

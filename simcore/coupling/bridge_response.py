@@ -9,8 +9,9 @@ A solver (moving force, sprung mass, car31) needs the same steps on the bridge s
 3. :func:`generalized_force` - the generalised force of wheel forces at those points;
 4. :func:`integrate_bridge` - the Newmark response of the bridge to that force;
 5. :func:`rail_motion` - bridge motion at the wheels (what the vehicle sees);
-6. :func:`midspan_histories` - mid-span displacements and the filtered deck acceleration
-   (:func:`midspan_displacement` - the vertical displacement alone, for the iterations).
+6. :func:`observation_histories` - displacements and the filtered deck acceleration at the
+   bridge's observation points, the mid-span of every span (:func:`observation_displacement` -
+   the vertical displacement alone, for the iterations).
 
 Signs follow :mod:`simcore.bridge`: vertical displacement and vertical forces downward
 positive; a vertical force :math:`P` at lateral offset :math:`e` does virtual work
@@ -27,8 +28,9 @@ from functools import cached_property, lru_cache
 import numpy as np
 import scipy.signal
 
-from simcore.bridge import BridgeModel, PointShapes, hermite
+from simcore.bridge import BridgeModel, PointShapes
 from simcore.newmark import NewmarkResult, newmark_lti, newmark_modal
+from simcore.result import ObservationHistories
 
 logger = logging.getLogger(__name__)
 
@@ -131,7 +133,7 @@ class WheelPaths:
     """
 
     basis: BridgeBasis
-    x_m: np.ndarray  #: (n_steps, n_wheels) positions along the span [m]
+    x_m: np.ndarray  #: (n_steps, n_wheels) positions along the girder [m]
     on: np.ndarray  #: (n_steps, n_wheels) bool, wheel on the bridge
     step_index: np.ndarray
     wheel_index: np.ndarray
@@ -152,18 +154,8 @@ class WheelPaths:
     @cached_property
     def slopes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact x-derivatives (dw/dx, dv/dx, dtheta/dx) at the on-bridge points [1/m]."""
-        bridge = self.basis.bridge
-        x = self.x_m.reshape(-1)[self.flat_index]
-        le = bridge.element_length_m
-        elem = np.clip(np.floor(x / le).astype(int), 0, bridge.n_elements - 1)
-        _, dn, _ = hermite(x / le - elem, le)
-        table = self.basis.element_table  # rows v1, v1', v2, v2', w1, w1', w2, w2', th1, th2
-
-        def gather(block: slice) -> np.ndarray:
-            return np.einsum("ij,ijk->ik", dn, table[elem, block])
-
-        return (gather(slice(4, 8)), gather(slice(0, 4)),
-                (table[elem, 9] - table[elem, 8]) / le)
+        return self.basis.bridge.slopes_at(self.x_m.reshape(-1)[self.flat_index],
+                                           self.basis.element_table)
 
 
 def wheel_paths(basis: BridgeBasis, x_m: np.ndarray) -> WheelPaths:
@@ -171,7 +163,7 @@ def wheel_paths(basis: BridgeBasis, x_m: np.ndarray) -> WheelPaths:
     x = np.asarray(x_m, dtype=float)
     if x.ndim != 2:
         raise ValueError(f"x_m must be (n_steps, n_wheels), got shape {x.shape}")
-    on = (x >= 0.0) & (x <= basis.bridge.config.span_m)
+    on = basis.bridge.on_bridge(x)
     step_index, wheel_index = np.nonzero(on)
     shapes = basis.bridge.fields_at(x[on], basis.shapes, basis.element_table)
     return WheelPaths(basis, x, on, step_index, wheel_index, shapes)
@@ -312,17 +304,6 @@ def rail_motion(
     return RailMotion(*(values if at_points else (paths.grid(a) for a in values)))
 
 
-@dataclass(frozen=True)
-class MidspanHistories:
-    """Mid-span response histories ``(n_steps,)`` of one bridge solution."""
-
-    displacement_m: np.ndarray  #: vertical, girder axis, downward positive
-    displacement_under_track_m: np.ndarray  #: vertical under the loaded track (w + e theta)
-    lateral_displacement_m: np.ndarray  #: lateral, girder axis
-    acceleration_m_s2: np.ndarray  #: vertical deck acceleration, girder axis, low-pass filtered
-    acceleration_raw_m_s2: np.ndarray  #: the same before filtering
-
-
 def lowpass(signal: np.ndarray, dt: float, cutoff_hz: float, *, order: int = FILTER_ORDER
             ) -> np.ndarray:
     """Zero-phase Butterworth low-pass (``sosfiltfilt``) along axis 0.
@@ -354,23 +335,31 @@ def _butter_sos(order: int, wn: float) -> np.ndarray:
     return scipy.signal.butter(order, wn, output="sos")
 
 
-def midspan_displacement(basis: BridgeBasis, response: NewmarkResult) -> np.ndarray:
-    """Mid-span vertical displacement of the girder axis [m], ``(n_steps,)`` (the
-    ``displacement_m`` of :func:`midspan_histories`, without its other histories)."""
-    w_row = basis.bridge.midspan_rows()[0]
-    return response.displacement @ (w_row @ basis.shapes)
+def observation_displacement(basis: BridgeBasis, response: NewmarkResult) -> np.ndarray:
+    """Vertical displacement of the girder axis at the observation points [m],
+    ``(n_steps, n_points)`` (the ``displacement_m`` of :func:`observation_histories`, without
+    its other histories)."""
+    return response.displacement @ (basis.bridge.observation_rows().w @ basis.shapes).T
 
 
-def midspan_histories(
+def observation_histories(
     basis: BridgeBasis, response: NewmarkResult, *, eccentricity_m: float
-) -> MidspanHistories:
-    """Mid-span vertical (axis and under the track), lateral displacement and deck acceleration."""
-    w_row, v_row, t_row = basis.bridge.midspan_rows()
-    w_q, v_q, t_q = w_row @ basis.shapes, v_row @ basis.shapes, t_row @ basis.shapes
+) -> ObservationHistories:
+    """Vertical (axis and under the track), lateral displacement and deck acceleration at every
+    observation point (the mid-span of every span)."""
+    bridge = basis.bridge
+    rows = bridge.observation_rows()
+    w_q = (rows.w @ basis.shapes).T  # (n_basis, n_points)
+    v_q = (rows.v @ basis.shapes).T
+    t_q = (rows.theta @ basis.shapes).T
     q = response.displacement
     w = q @ w_q
     acc = response.acceleration @ w_q
-    return MidspanHistories(
+    points = bridge.observation_points
+    return ObservationHistories(
+        names=tuple(p.name for p in points),
+        x_m=tuple(p.x_m for p in points),
+        spans=tuple(p.span for p in points),
         displacement_m=w,
         displacement_under_track_m=w + eccentricity_m * (q @ t_q),
         lateral_displacement_m=q @ v_q,

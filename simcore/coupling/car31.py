@@ -40,7 +40,7 @@ from simcore.config import PassageConfig
 from simcore.coupling.bridge_response import (
     WheelPaths,
     integrate_bridge,
-    midspan_displacement,
+    observation_displacement,
     rail_motion,
 )
 from simcore.coupling.car31_coupled import solve_car31_coupled
@@ -137,7 +137,7 @@ def solve_car31_iterative(
     while True:
         response = integrate_bridge(basis, bridge_force(basis, paths, forces, geometry), dt,
                                     beta=beta, gamma=gamma)
-        runs.append(midspan_displacement(basis, response))
+        runs.append(observation_displacement(basis, response))
         if converged:
             break
         if len(runs) >= sc.max_iterations:

@@ -36,7 +36,7 @@ from simcore.config import PassageConfig
 from simcore.coupling.bridge_response import (
     BridgeBasis,
     WheelPaths,
-    midspan_histories,
+    observation_displacement,
     rail_motion,
 )
 from simcore.coupling.car31_output import build_result
@@ -88,10 +88,10 @@ def solve_car31_coupled(config: PassageConfig, *, bridge: BridgeModel | None = N
                              sc.newmark_gamma, "coupled-step-loop")
     vehicle = _vehicle(train, layout, irr, paths, response, (u, ud, ua), first, nb, v, e, h)
     forces = global_forces(vehicle, layout, p0)
-    mid = midspan_histories(basis, response, eccentricity_m=e).displacement_m
     return build_result(
         config, basis, response, layout, train, vehicle, forces, track, converged=True,
-        iterations=1, residuals=(), runs=(mid,), wall_time_s=time.perf_counter() - start,
+        iterations=1, residuals=(), runs=(observation_displacement(basis, response),),
+        wall_time_s=time.perf_counter() - start,
         solver_info={"method": "coupled", "system_size": size})
 
 

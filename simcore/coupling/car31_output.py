@@ -20,6 +20,7 @@ import logging
 
 import numpy as np
 
+from simcore.bridge import BridgeModel
 from simcore.config import PassageConfig
 from simcore.coupling.bridge_response import BridgeBasis, WheelPaths, generalized_force, lowpass
 from simcore.coupling.car31_system import CarResponse, TimeLayout, WheelForces
@@ -58,8 +59,9 @@ def _wheel_indices(p: tuple[np.ndarray, np.ndarray], h: tuple[np.ndarray, np.nda
     return unloading, derail
 
 
-def vehicle_indices(vehicle: CarResponse, p0: np.ndarray, layout: TimeLayout, span_m: float,
-                    cutoff_hz: float, wheel_force_cutoff_hz: float | None) -> dict[str, float]:
+def vehicle_indices(vehicle: CarResponse, p0: np.ndarray, layout: TimeLayout,
+                    bridge: BridgeModel, cutoff_hz: float, wheel_force_cutoff_hz: float | None
+                    ) -> dict[str, float]:
     """Wheel unloading rate, derailment coefficient and car-body accelerations.
 
     Evaluated on every car's own window (approach, bridge, run-out), so the zero-phase filters
@@ -68,7 +70,7 @@ def vehicle_indices(vehicle: CarResponse, p0: np.ndarray, layout: TimeLayout, sp
     static wheel load of every wheelset ``(n_wheelsets,)``.
     """
     p0_cars = p0.reshape(-1, WHEELSETS_PER_CAR)
-    on_local = (layout.local_x_m >= 0.0) & (layout.local_x_m <= span_m)
+    on_local = bridge.on_bridge(layout.local_x_m)
     # the maxima only look at the steps with a wheelset on the bridge (the filters see all)
     rows = np.flatnonzero(on_local.any(axis=1))
     at = slice(rows[0], rows[-1] + 1) if rows.size else slice(None)
@@ -103,7 +105,7 @@ def build_result(
     runs: tuple[np.ndarray, ...], wall_time_s: float, solver_info: dict[str, object],
 ) -> PassageResult:
     """The :class:`PassageResult` of a car31 passage."""
-    on = (layout.x_m >= 0.0) & (layout.x_m <= config.bridge.span_m)
+    on = basis.bridge.on_bridge(layout.x_m)
     info = {"model": "car31", "n_cars": train.n_cars, "wheelsets": WHEELSETS_PER_CAR
             * train.n_cars, "approach_length_m": config.train.approach_length_m,
             "carbody_acceleration_band_hz": [0.0, basis.band_hz],
@@ -114,8 +116,8 @@ def build_result(
         config, basis, response, layout.time_s, converged=converged, iterations=iterations,
         wall_time_s=wall_time_s, residuals=residuals, iteration_histories=runs,
         wheel_forces_n=np.where(on, forces.p_left + forces.p_right, 0.0), solver_info=info)
-    indices = vehicle_indices(vehicle, train.static_wheel_loads_n, layout,
-                              config.bridge.span_m, basis.cutoff_hz,
+    indices = vehicle_indices(vehicle, train.static_wheel_loads_n, layout, basis.bridge,
+                              basis.cutoff_hz,
                               config.solver.wheel_force_cutoff_hz)
     if indices["min_wheel_load_n"] < 0.0:
         logger.warning("a wheel load drops to %.3g N on the bridge: the wheel would lift off, "

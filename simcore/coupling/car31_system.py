@@ -93,7 +93,7 @@ def time_layout(config: PassageConfig, train: Train31, dt: float, tail_s: float)
     car_steps = np.rint(train.car_front_offsets_m / step).astype(int)
     within = train.wheelset_offsets_m[:WHEELSETS_PER_CAR] - train.wheelset_offsets_m[0]
     offsets = (step * car_steps[:, None] + within[None, :]).ravel()
-    n_local = (n_app + int(np.ceil((config.bridge.span_m + within[-1]) / step)) + 2
+    n_local = (n_app + int(np.ceil((config.bridge.total_length_m + within[-1]) / step)) + 2
                + int(np.ceil(RUNOUT_S / dt)))
     n_steps = int(car_steps[-1]) - n_app + n_local + int(np.ceil(tail_s / dt))
     x = -offsets[None, :] + step * np.arange(n_steps)[:, None]

@@ -6,20 +6,20 @@ from __future__ import annotations
 import numpy as np
 
 from simcore.config import PassageConfig
-from simcore.coupling.bridge_response import BridgeBasis, midspan_histories
+from simcore.coupling.bridge_response import BridgeBasis, observation_histories
 from simcore.newmark import NewmarkResult
 from simcore.result import PassageResult
 
 
 def passage_time_s(
-    span_m: float, speed_m_s: float, train_length_m: float, dt: float, *, tail_s: float
+    length_m: float, speed_m_s: float, train_length_m: float, dt: float, *, tail_s: float
 ) -> np.ndarray:
     """Time points [s] from the first axle entering until ``tail_s`` after the last one left.
 
-    The grid is ``n * dt``; its last point is at or just after
-    ``(span + train_length) / speed + tail_s``.
+    ``length_m`` is the girder's length (the sum of its spans) [m]. The grid is ``n * dt``;
+    its last point is at or just after ``(length + train_length) / speed + tail_s``.
     """
-    duration = (span_m + train_length_m) / speed_m_s + tail_s
+    duration = (length_m + train_length_m) / speed_m_s + tail_s
     return np.arange(int(np.ceil(duration / dt)) + 1) * dt
 
 
@@ -134,25 +134,35 @@ def bridge_result(
     wheel_forces_n: np.ndarray | None = None,
     solver_info: dict[str, object] | None = None,
 ) -> PassageResult:
-    """A :class:`PassageResult` with the bridge histories of ``response`` filled in."""
-    mid = midspan_histories(basis, response, eccentricity_m=config.bridge.track_eccentricity_m)
+    """A :class:`PassageResult` with the bridge histories of ``response`` filled in.
+
+    ``iteration_histories`` are the :func:`observation_displacement` of every bridge run,
+    ``(n_steps, n_points)``; the result keeps the column of the point that governs the final
+    displacement, like its ``midspan_*`` histories (each the column of its governing point).
+    """
+    obs = observation_histories(basis, response,
+                                eccentricity_m=config.bridge.track_eccentricity_m)
+    at = obs.governing()
     info = basis_info(basis, response)
     info.update(solver_info or {})
     return PassageResult(
         config=config,
         time_s=time_s,
-        midspan_displacement_m=mid.displacement_m,
-        midspan_displacement_under_track_m=mid.displacement_under_track_m,
-        midspan_lateral_displacement_m=mid.lateral_displacement_m,
-        deck_acceleration_m_s2=mid.acceleration_m_s2,
+        midspan_displacement_m=obs.displacement_m[:, at["displacement_m"]],
+        midspan_displacement_under_track_m=obs.displacement_under_track_m[
+            :, at["displacement_under_track_m"]],
+        midspan_lateral_displacement_m=obs.lateral_displacement_m[:, at["lateral_displacement_m"]],
+        deck_acceleration_m_s2=obs.acceleration_m_s2[:, at["acceleration_m_s2"]],
         band_hz=basis.band_hz,
         cutoff_hz=basis.cutoff_hz,
         converged=converged,
         iterations=iterations,
         wall_time_s=wall_time_s,
         residuals=residuals,
-        iteration_midspan_displacement_m=iteration_histories,
+        iteration_midspan_displacement_m=tuple(run[:, at["displacement_m"]]
+                                               for run in iteration_histories),
         wheel_forces_n=wheel_forces_n,
         frequencies_hz=frequencies_by_kind(basis),
         solver_info=info,
+        observations=obs,
     )

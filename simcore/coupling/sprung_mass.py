@@ -35,6 +35,7 @@ from simcore.coupling.bridge_response import (
     WheelPaths,
     generalized_force,
     integrate_bridge,
+    observation_displacement,
     rail_motion,
     select_basis,
     wheel_paths,
@@ -58,7 +59,7 @@ def _setup(config: PassageConfig, bridge: BridgeModel | None
            ) -> tuple[BridgeBasis, WheelPaths, np.ndarray, SprungMass]:
     bridge = bridge or BridgeModel(config.bridge)
     basis = select_basis(bridge, config.solver.n_modes)
-    t = passage_time_s(config.bridge.span_m, config.speed_m_s, 0.0, config.solver.dt_s,
+    t = passage_time_s(bridge.length_m, config.speed_m_s, 0.0, config.solver.dt_s,
                        tail_s=default_tail_s(basis))
     paths = wheel_paths(basis, config.speed_m_s * t[:, None])
     return basis, paths, t, SprungMass.from_config(config.train)
@@ -87,13 +88,12 @@ def solve_sprung_mass_iterative(config: PassageConfig, *, bridge: BridgeModel | 
     force = np.full(paths.on.shape, vehicle.weight_n)  # run 0: vehicle on the rigid rail
     residuals: list[float] = []
     runs: list[np.ndarray] = []
-    w_mid = basis.bridge.midspan_rows()[0] @ basis.shapes
     response: NewmarkResult | None = None
     for _ in range(sol.max_iterations):
         q_force = generalized_force(basis, paths, force, eccentricity_m=e)
         response = integrate_bridge(basis, q_force, sol.dt_s, beta=sol.newmark_beta,
                                     gamma=sol.newmark_gamma)
-        runs.append(response.displacement @ w_mid)
+        runs.append(observation_displacement(basis, response))
         rail = rail_motion(paths, response, v, eccentricity_m=e)
         car = newmark_modal(
             np.array([vehicle.omega_rad_s]), np.array([vehicle.damping_ratio]),

@@ -104,9 +104,21 @@ class PhysicsScaling:
 
     @classmethod
     def for_passage(cls, bridge: BridgeConfig, train: TrainConfig) -> PhysicsScaling:
-        """Constants of ``bridge`` (FE first vertical frequency) and ``train`` (car geometry)."""
+        """Constants of ``bridge`` (FE first vertical frequency) and ``train`` (car geometry).
+
+        Raises
+        ------
+        ValueError
+            If ``bridge`` is a continuous girder: the static closed form is the simply
+            supported span's.
+        """
         from simcore.bridge import BridgeModel
         from simcore.train_loads import car_axle_offsets_m
+
+        if bridge.span_m is None:
+            raise ValueError(f"the surrogate's physics reference is the simply supported "
+                             f"closed form; a continuous girder (spans_m = "
+                             f"{list(bridge.span_lengths_m)}) has none yet")
 
         vertical = BridgeModel(bridge).all_modes.by_kind()["vertical"]
         offsets = car_axle_offsets_m(train)
