@@ -186,26 +186,34 @@ passages_table = Table(
 )
 
 
-#: Hourly rollup of the stored passages (app.passage_rollup): per bridge and UTC hour with
-#: passages, the passage count, the count per verdict, and per summary quantity (each output's
-#: utilisation and measured value) the number of values, their maximum and, packed in
-#: ``histograms``, their log-binned histogram. Kept when the archive deletes the passages.
-passage_rollups_table = Table(
-    "passage_rollups",
-    Base.metadata,
-    Column("bridge_id", String(64), primary_key=True),
-    #: Start of the hour (UTC).
-    Column("hour", UtcTimestamp(), primary_key=True),
-    Column("passages", Integer(), nullable=False),
-    *[Column(f"n_{v}", Integer(), nullable=False) for v in VERDICTS],
-    *[Column(f"n_{response_column(o, k)}", Integer(), nullable=False)
-      for o in OUTPUT_NAMES for k in ("utilisation", "measured")],
-    *[Column(f"max_{response_column(o, k)}", Float(), nullable=True)
-      for o in OUTPUT_NAMES for k in ("utilisation", "measured")],
-    Column("histograms", LargeBinary(), nullable=False),
-    # the rows are the primary-key b-tree (no rowid and a second copy of the key)
-    sqlite_with_rowid=False,
-)
+def _rollup_table(name: str, key: str) -> Table:
+    """A rollup of the stored passages (app.passage_rollup): per bridge and UTC ``key``
+    (hour or day) with passages, the passage count, the count per verdict, and per summary
+    quantity (each output's utilisation and measured value) the number of values, their
+    maximum and, packed in ``histograms``, their log-binned histogram. Kept when the archive
+    deletes the passages."""
+    return Table(
+        name,
+        Base.metadata,
+        Column("bridge_id", String(64), primary_key=True),
+        #: Start of the hour or day (UTC).
+        Column(key, UtcTimestamp(), primary_key=True),
+        Column("passages", Integer(), nullable=False),
+        *[Column(f"n_{v}", Integer(), nullable=False) for v in VERDICTS],
+        *[Column(f"n_{response_column(o, k)}", Integer(), nullable=False)
+          for o in OUTPUT_NAMES for k in ("utilisation", "measured")],
+        *[Column(f"max_{response_column(o, k)}", Float(), nullable=True)
+          for o in OUTPUT_NAMES for k in ("utilisation", "measured")],
+        Column("histograms", LargeBinary(), nullable=False),
+        # the rows are the primary-key b-tree (no rowid and a second copy of the key)
+        sqlite_with_rowid=False,
+    )
+
+
+#: Per bridge and UTC hour, written by the passage writer in each commit.
+passage_rollups_table = _rollup_table("passage_rollups", "hour")
+#: Per bridge and UTC day: the sum of the day's hours (a year's daily summary reads 365 rows).
+passage_rollups_daily_table = _rollup_table("passage_rollups_daily", "day")
 
 
 class PassageContextRow(Base):

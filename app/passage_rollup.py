@@ -1,12 +1,14 @@
-"""Hourly rollup of the stored passages: what a summary needs of each bridge-hour.
+"""Hourly and daily rollups of the stored passages: what a summary needs of each
+bridge-hour and bridge-day.
 
-One ``passage_rollups`` row (app.orm) per bridge and UTC hour with passages: the passage
-count, the count per verdict, and per summary quantity (:data:`QUANTITIES`: each output's
-utilisation and measured value) the number of values ``n_<q>`` and their maximum ``max_<q>``
-(both exact), and the log-binned histograms of all quantities packed in one ``histograms``
-blob. The passage writer
-merges each commit's passages into the rows of their hours in the same transaction
-(:func:`add`); :func:`rebuild` recomputes the rows from the stored passages. The archive
+One ``passage_rollups`` row (app.orm) per bridge and UTC hour with passages, and one
+``passage_rollups_daily`` row per bridge and UTC day, each with the passage count, the count
+per verdict, and per summary quantity (:data:`QUANTITIES`: each output's utilisation and
+measured value) the number of values ``n_<q>`` and their maximum ``max_<q>`` (both exact),
+and the log-binned histograms of all quantities packed in one ``histograms`` blob. A day's
+row is the sum of its hours' rows. The passage writer merges each commit's passages into
+the rows of their hours and days in the same transaction (:func:`add`); :func:`rebuild`
+recomputes the hours from the stored passages and the days from the hours. The archive
 deletes passages but not their rollups, so summaries still cover archived hours.
 
 Histogram bins (ratio :data:`GAMMA` = 1.01): bin ``k`` holds the values in
@@ -33,11 +35,18 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from sqlalchemy import Connection, bindparam, delete, insert, select, update
+from sqlalchemy import Connection, Select, Table, bindparam, delete, insert, select, update
 from sqlalchemy.dialects import postgresql
 from sqlalchemy.orm import Session
 
-from app.orm import EPOCH, MICROSECOND, passage_rollups_table, passages_table, response_column
+from app.orm import (
+    EPOCH,
+    MICROSECOND,
+    passage_rollups_daily_table,
+    passage_rollups_table,
+    passages_table,
+    response_column,
+)
 from app.vocab import OUTPUT_NAMES, VERDICTS
 
 #: The summarised passage columns: each output's utilisation (1) and measured value (output
@@ -51,6 +60,7 @@ ZERO_BIN = -32768
 _LOWEST, _HIGHEST = -32767, 32767
 _LOG_GAMMA = float(np.log(GAMMA))
 HOUR_US = 3_600_000_000
+DAY_US = 24 * HOUR_US
 #: Bins of one quantity (int16 bin numbers) and the cells of one dense table of
 #: :meth:`Histograms.p95` (32 MB of float64).
 _BINS = 1 << 16
@@ -64,6 +74,9 @@ P = passages_table.c
 _VERDICT_COLUMN = {v: f"n_{v}" for v in VERDICTS}
 _VERDICT_INDEX = {v: i for i, v in enumerate(VERDICTS)}
 _QUANTITY_COLUMNS = [(q, f"n_{q}", f"max_{q}") for q in QUANTITIES]
+#: The value columns of a rollup row in table order: the counts, then the maxima.
+_COUNTED = ["passages", *_VERDICT_COLUMN.values(), *(n for _, n, _ in _QUANTITY_COLUMNS)]
+_MAXIMA = [m for _, _, m in _QUANTITY_COLUMNS]
 #: The counted columns of an hour without passages.
 _ZERO: dict[str, Any] = {"passages": 0, **{f"n_{v}": 0 for v in VERDICTS},
                          **{f"n_{q}": 0 for q in QUANTITIES},
@@ -272,10 +285,47 @@ def _micros(value: datetime | int) -> int:
     return int(value)
 
 
+class Level:
+    """One rollup table: rows of ``width_us`` µs (an hour or a day) keyed by ``key``, with
+    the statements that read and write it built once (building and keying a statement costs
+    more than running it here)."""
+
+    def __init__(self, table: Table, key: str, width_us: int) -> None:
+        self.table, self.width_us = table, width_us
+        self.key = table.c[key]
+        c = table.c
+        self.insert = insert(table)
+        self.lock_one = select(table).where(
+            c.bridge_id == bindparam("b"), self.key == bindparam("h")).with_for_update()
+        self.lock_some = select(table).where(
+            c.bridge_id == bindparam("b"), self.key.in_(bindparam("hs", expanding=True))
+        ).order_by(self.key).with_for_update()
+        self.insert_empty = postgresql.insert(table).on_conflict_do_nothing(
+            index_elements=["bridge_id", key])
+        self.update = update(table).where(c.bridge_id == bindparam("b_bridge"),
+                                          self.key == bindparam("b_hour"))
+        # The same on SQLite through the driver (the key as stored: µs since 1970);
+        # SQLAlchemy's execution costs some 0.2 ms a statement here, the driver's 0.02 ms.
+        self.sqlite_select = (f"SELECT {', '.join(_VALUES)} FROM {table.name} "
+                              f"WHERE bridge_id = ? AND {key} = ?")
+        self.sqlite_insert = (f"INSERT INTO {table.name} (bridge_id, {key}, "
+                              f"{', '.join(_VALUES)}) "
+                              f"VALUES ({', '.join('?' * (2 + len(_VALUES)))})")
+        self.sqlite_update = (f"UPDATE {table.name} SET "
+                              f"{', '.join(f'{v} = ?' for v in _VALUES)} "
+                              f"WHERE bridge_id = ? AND {key} = ?")
+
+
+_VALUES = [c.name for c in passage_rollups_table.columns][2:]
+HOURLY = Level(passage_rollups_table, "hour", HOUR_US)
+DAILY = Level(passage_rollups_daily_table, "day", DAY_US)
+
+
 @dataclass
-class Hour:
-    """The rollup of one bridge-hour (start in µs since 1970): its counted columns
-    (``passages``, ``n_<verdict>``, ``n_<quantity>``, ``max_<quantity>``) and histograms."""
+class Rollup:
+    """The rollup of one bridge and hour or day (start in µs since 1970): its counted
+    columns (``passages``, ``n_<verdict>``, ``n_<quantity>``, ``max_<quantity>``) and
+    histograms."""
 
     bridge_id: str
     start_us: int
@@ -283,15 +333,15 @@ class Hour:
     counts: Counts
 
 
-def hours(rows: Iterable[Mapping[Any, Any]]) -> list[Hour]:
+def hours(rows: Iterable[Mapping[Any, Any]]) -> list[Rollup]:
     """The rollup of each (bridge, hour) of passage ``rows`` (mappings with ``bridge_id``,
     ``passed_at``, ``verdict`` and the :data:`QUANTITIES` columns), in key order."""
-    found: dict[tuple[str, int], Hour] = {}
+    found: dict[tuple[str, int], Rollup] = {}
     for row in rows:
         key = (row["bridge_id"], _micros(row["passed_at"]) // HOUR_US * HOUR_US)
         hour = found.get(key)
         if hour is None:
-            hour = found[key] = Hour(*key, dict(_ZERO), {})
+            hour = found[key] = Rollup(*key, dict(_ZERO), {})
         columns, counts = hour.columns, hour.counts
         columns["passages"] += 1
         columns[_VERDICT_COLUMN[row["verdict"]]] += 1
@@ -307,6 +357,22 @@ def hours(rows: Iterable[Mapping[Any, Any]]) -> list[Hour]:
     return [found[k] for k in sorted(found)]
 
 
+def coarsen(parts: Iterable[Rollup], width_us: int) -> list[Rollup]:
+    """The rollups ``parts`` (e.g. hours) summed per bridge and ``width_us`` (e.g. days),
+    in key order."""
+    found: dict[tuple[str, int], Rollup] = {}
+    for part in parts:
+        key = (part.bridge_id, part.start_us // width_us * width_us)
+        into = found.get(key)
+        if into is None:
+            found[key] = Rollup(*key, dict(part.columns), dict(part.counts))
+            continue
+        into.columns = merge(into.columns, part.columns)
+        for k, c in part.counts.items():
+            into.counts[k] = into.counts.get(k, 0) + c
+    return [found[k] for k in sorted(found)]
+
+
 def merge(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
     """Counted columns of two parts of one bucket together (counts added, maxima of both)."""
     out = {k: a[k] + b[k] for k in ("passages", *_VERDICT_COLUMN.values())}
@@ -317,69 +383,54 @@ def merge(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-# Statements built once: building and keying a statement costs more than running it here.
-_INSERT = insert(passage_rollups_table)
-_LOCK_ONE = select(passage_rollups_table).where(
-    R.bridge_id == bindparam("b"), R.hour == bindparam("h")).with_for_update()
-_LOCK_SOME = select(passage_rollups_table).where(
-    R.bridge_id == bindparam("b"), R.hour.in_(bindparam("hs", expanding=True))
-).order_by(R.hour).with_for_update()
-_INSERT_EMPTY = postgresql.insert(passage_rollups_table).on_conflict_do_nothing(
-    index_elements=["bridge_id", "hour"])
-_UPDATE = update(passage_rollups_table).where(R.bridge_id == bindparam("b_bridge"),
-                                              R.hour == bindparam("b_hour"))
-#: The same on SQLite through the driver (the hour as stored: µs since 1970); SQLAlchemy's
-#: execution costs some 0.2 ms a statement here, the driver's 0.02 ms.
-_VALUES = [c.name for c in passage_rollups_table.columns][2:]
-_SQLITE_SELECT = (f"SELECT {', '.join(_VALUES)} FROM passage_rollups "
-                  "WHERE bridge_id = ? AND hour = ?")
-_SQLITE_INSERT = (f"INSERT INTO passage_rollups (bridge_id, hour, {', '.join(_VALUES)}) "
-                  f"VALUES ({', '.join('?' * (2 + len(_VALUES)))})")
-_SQLITE_UPDATE = (f"UPDATE passage_rollups SET {', '.join(f'{c} = ?' for c in _VALUES)} "
-                  "WHERE bridge_id = ? AND hour = ?")
-
-
-def _merged(stored: Mapping[str, Any], hour: Hour) -> dict[str, Any]:
-    """The value columns of a stored rollup row with ``hour``'s passages added."""
-    return {**merge(stored, hour.columns),
-            "histograms": add_counts(stored["histograms"], hour.counts)}
+def _merged(stored: Mapping[str, Any], part: Rollup) -> dict[str, Any]:
+    """The value columns of a stored rollup row with ``part``'s passages added."""
+    return {**merge(stored, part.columns),
+            "histograms": add_counts(stored["histograms"], part.counts)}
 
 
 def add(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None:
     """Merge passage rows (as inserted: app.passage_codec.encode) into the rollups of their
-    hours, in the caller's transaction, after the rows were inserted.
+    hours and days, in the caller's transaction, after the rows were inserted.
 
     Safe with several processes writing: on PostgreSQL a missing row is inserted empty
     (``ON CONFLICT DO NOTHING``: never a unique violation), then the rows are locked
-    (``SELECT ... FOR UPDATE``) and updated, all in key order, so two writers cannot
-    deadlock. SQLite has one writer at a time and the caller's insert holds its write lock;
-    there the statements go to the driver on the caller's connection (SQLAlchemy's events
-    do not see them).
+    (``SELECT ... FOR UPDATE``) and updated, all in key order (hours, then days), so two
+    writers cannot deadlock. SQLite has one writer at a time and the caller's insert holds
+    its write lock; there the statements go to the driver on the caller's connection
+    (SQLAlchemy's events do not see them).
     """
     new = hours(rows)
-    if conn.dialect.name == "sqlite":
-        _add_sqlite(conn.connection.driver_connection, new)
-        return
-    conn.execute(_INSERT_EMPTY, [{"bridge_id": h.bridge_id, "hour": _when(h.start_us),
-                                  **_ZERO, "histograms": pack({})} for h in new])
+    for level, parts in ((HOURLY, new), (DAILY, coarsen(new, DAY_US))):
+        if conn.dialect.name == "sqlite":
+            _add_sqlite(conn.connection.driver_connection, level, parts)
+        else:
+            _add_postgresql(conn, level, parts)
+
+
+def _add_postgresql(conn: Connection, level: Level, new: Sequence[Rollup]) -> None:
+    """:func:`add` of one level on PostgreSQL."""
+    conn.execute(level.insert_empty, [
+        {"bridge_id": h.bridge_id, level.key.name: _when(h.start_us), **_ZERO,
+         "histograms": pack({})} for h in new])
     stored: dict[tuple[str, datetime], Any] = {}
     for bridge_id in sorted({h.bridge_id for h in new}):
         times = [_when(h.start_us) for h in new if h.bridge_id == bridge_id]
-        stmt, params = (_LOCK_ONE, {"b": bridge_id, "h": times[0]}) if len(times) == 1 else (
-            _LOCK_SOME, {"b": bridge_id, "hs": times})
+        stmt, params = (level.lock_one, {"b": bridge_id, "h": times[0]}) if len(times) == 1 \
+            else (level.lock_some, {"b": bridge_id, "hs": times})
         for row in conn.execute(stmt, params):
-            stored[(row.bridge_id, row.hour)] = row
-    conn.execute(_UPDATE, [
+            stored[(row[0], row[1])] = row
+    conn.execute(level.update, [
         {"b_bridge": h.bridge_id, "b_hour": _when(h.start_us),
          **_merged(stored[(h.bridge_id, _when(h.start_us))]._mapping, h)} for h in new])
 
 
-def _add_sqlite(db: Any, new: Sequence[Hour]) -> None:
-    """:func:`add` on a ``sqlite3`` connection: each hour's row read, then inserted or
-    updated."""
+def _add_sqlite(db: Any, level: Level, new: Sequence[Rollup]) -> None:
+    """:func:`add` of one level on a ``sqlite3`` connection: each row read, then inserted
+    or updated."""
     fresh, changed = [], []
     for h in new:
-        old = db.execute(_SQLITE_SELECT, (h.bridge_id, h.start_us)).fetchone()
+        old = db.execute(level.sqlite_select, (h.bridge_id, h.start_us)).fetchone()
         if old is None:
             values = {**h.columns, "histograms": pack(h.counts)}
             fresh.append((h.bridge_id, h.start_us, *(values[c] for c in _VALUES)))
@@ -387,37 +438,121 @@ def _add_sqlite(db: Any, new: Sequence[Hour]) -> None:
             values = _merged(dict(zip(_VALUES, old, strict=True)), h)
             changed.append((*(values[c] for c in _VALUES), h.bridge_id, h.start_us))
     if fresh:
-        db.executemany(_SQLITE_INSERT, fresh)
+        db.executemany(level.sqlite_insert, fresh)
     if changed:
-        db.executemany(_SQLITE_UPDATE, changed)
+        db.executemany(level.sqlite_update, changed)
 
 
 def rebuild(conn: Connection | Session, bridge_id: str | None = None) -> int:
-    """Recompute the rollups of one bridge (or of all) from its stored passages; returns
-    the number of rollup rows written.
+    """Recompute the hourly rollups of one bridge (or of all) from its stored passages,
+    then the daily ones from the hourly; returns the number of rows written.
 
     The rollups of the bridge are replaced, so hours whose passages were archived lose
-    theirs: for databases without archived passages (migration 0008, tests, benchmarks).
+    theirs: for databases without archived passages (tests, benchmarks).
     """
+    return rebuild_hours(conn, bridge_id) + rebuild_days(conn, bridge_id)
+
+
+def _cut(rows: list[Any], width_us: int) -> int:
+    """How many of the key-ordered ``rows`` (bridge, time first) precede the last row's
+    bridge and ``width_us`` slot, which may continue in the next chunk."""
+    last = (rows[-1][0], _micros(rows[-1][1]) // width_us)
+    cut = len(rows)
+    while cut and (rows[cut - 1][0], _micros(rows[cut - 1][1]) // width_us) == last:
+        cut -= 1
+    return cut
+
+
+def _chunks(conn: Connection | Session, stmt: Select[Any], width_us: int,
+            ) -> Iterable[list[Any]]:
+    """The rows of ``stmt`` (bridge, time first, in that order) in chunks of whole
+    bridge-slots of ``width_us``."""
+    carry: list[Any] = []
+    result = conn.execute(stmt.execution_options(yield_per=_CHUNK))
+    for chunk in result.partitions(_CHUNK):
+        rows = carry + list(chunk)
+        cut = _cut(rows, width_us)
+        yield rows[:cut]
+        carry = rows[cut:]
+    yield carry
+
+
+def rebuild_hours(conn: Connection | Session, bridge_id: str | None = None) -> int:
+    """Recompute the hourly rollups of one bridge (or of all) from its stored passages
+    (migration 0008); returns the number of rollup rows written."""
     scope = [] if bridge_id is None else [R.bridge_id == bridge_id]
     conn.execute(delete(passage_rollups_table).where(*scope))
     wanted = [P.bridge_id, P.passed_at, P.verdict, *(P[q] for q in QUANTITIES)]
     stmt = select(*wanted).order_by(P.bridge_id, P.passed_at)
     if bridge_id is not None:
         stmt = stmt.where(P.bridge_id == bridge_id)
+    return sum(_write(conn, rows) for rows in _chunks(conn, stmt, HOUR_US))
+
+
+def rebuild_days(conn: Connection | Session, bridge_id: str | None = None) -> int:
+    """Recompute the daily rollups of one bridge (or of all) as the sums of its hourly
+    ones (migration 0009; archived hours included); returns the number of rows written."""
+    day = DAILY.table.c
+    conn.execute(delete(DAILY.table).where(
+        *([] if bridge_id is None else [day.bridge_id == bridge_id])))
+    stmt = select(R.bridge_id, R.hour, *(R[c] for c in _VALUES)).order_by(R.bridge_id, R.hour)
+    if bridge_id is not None:
+        stmt = stmt.where(R.bridge_id == bridge_id)
     written = 0
-    carry: list[Any] = []
-    result = conn.execute(stmt.execution_options(yield_per=_CHUNK))
-    for chunk in result.partitions(_CHUNK):
-        rows = carry + list(chunk)
-        # the last hour may continue in the next chunk
-        last = (rows[-1][0], _micros(rows[-1][1]) // HOUR_US)
-        cut = len(rows)
-        while cut and (rows[cut - 1][0], _micros(rows[cut - 1][1]) // HOUR_US) == last:
-            cut -= 1
-        written += _write(conn, rows[:cut])
-        carry = rows[cut:]
-    return written + _write(conn, carry)
+    for rows in _chunks(conn, stmt, DAY_US):
+        if not rows:
+            continue
+        bridges = [r[0] for r in rows]
+        slot = np.fromiter((_micros(r[1]) // DAY_US for r in rows), np.int64, len(rows))
+        starts, group = _groups(bridges, slot)
+        counted = np.array([r[2:2 + len(_COUNTED)] for r in rows], np.int64)
+        sums = np.add.reduceat(counted, starts, axis=0).tolist()
+        maxima = np.array([[np.nan if v is None else v for v in r[2 + len(_COUNTED):-1]]
+                           for r in rows], np.float64)
+        with np.errstate(invalid="ignore"):
+            top = np.fmax.reduceat(maxima, starts, axis=0)
+        hist = parse([r[-1] for r in rows], group.tolist())
+        key = (hist.group << 24) | (hist.quantity << 16) | (hist.bin - ZERO_BIN)
+        entries, inverse = np.unique(key, return_inverse=True)
+        counts = np.bincount(inverse, weights=hist.count).astype(np.int64)
+        blobs = _blobs(entries, counts, len(starts))
+        out = [{"bridge_id": bridges[first], "day": _when(int(slot[first]) * DAY_US),
+                **dict(zip(_COUNTED, sums[i], strict=True)),
+                **{m: None if math.isnan(x) else x
+                   for m, x in zip(_MAXIMA, top[i].tolist(), strict=True)},
+                "histograms": blobs[i]} for i, first in enumerate(starts.tolist())]
+        conn.execute(DAILY.insert, out)
+        written += len(out)
+    return written
+
+
+def _groups(bridges: Sequence[str], slot: NDArray[np.int64],
+            ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Of key-ordered rows (their bridges and slot numbers): the first row of each
+    (bridge, slot) and each row's group number."""
+    new = np.r_[True, (slot[1:] != slot[:-1])
+                | np.fromiter(map(str.__ne__, bridges[1:], bridges[:-1]), bool, len(slot) - 1)]
+    return np.flatnonzero(new), np.cumsum(new) - 1
+
+
+def _blobs(entries: NDArray[np.int64], counts: NDArray[np.int64], n_groups: int,
+           ) -> list[bytes]:
+    """The histogram blob of each of ``n_groups`` groups from sorted unique ``entries``
+    (group << 24 | position in QUANTITIES << 16 | bin - ZERO_BIN) and their counts."""
+    bounds = np.searchsorted(entries >> 24, np.arange(n_groups + 1)).tolist()
+    records: dict[int, NDArray[Any]] = {}
+    out = []
+    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+        top = int(counts[lo:hi].max()) if hi > lo else 0
+        width = 1 if top < 1 << 8 else 2 if top < 1 << 16 else 4
+        if width not in records:
+            records[width] = np.empty(len(entries), _RECORDS[width])
+            records[width]["q"] = (entries >> 16) & 0xFF
+            records[width]["k"] = (entries & 0xFFFF) + ZERO_BIN
+            # (clipped: entries of groups that need a wider count are never packed here)
+            records[width]["c"] = np.minimum(counts, (1 << 8 * width) - 1)
+        out.append(bytes([LAYOUT_VERSION, width]) + records[width][lo:hi].tobytes())
+    return out
 
 
 def _bins(values: NDArray[np.float64]) -> NDArray[np.int64]:
@@ -433,17 +568,14 @@ def _bins(values: NDArray[np.float64]) -> NDArray[np.int64]:
 
 
 def _write(conn: Connection | Session, rows: Sequence[Sequence[Any]]) -> int:
-    """Insert the rollups of passage ``rows`` (bridge_id, passed_at, verdict, then the
-    QUANTITIES; sorted by bridge and time), reduced in numpy: the rows :func:`hours` gives,
-    some ten times faster for many rows."""
+    """Insert the hourly rollups of passage ``rows`` (bridge_id, passed_at, verdict, then
+    the QUANTITIES; sorted by bridge and time), reduced in numpy: the rows :func:`hours`
+    gives, some ten times faster for many rows."""
     if not rows:
         return 0
     bridges = [r[0] for r in rows]
     hour = np.fromiter((_micros(r[1]) // HOUR_US for r in rows), np.int64, len(rows))
-    new = np.r_[True, (hour[1:] != hour[:-1])
-                | np.fromiter(map(str.__ne__, bridges[1:], bridges[:-1]), bool, len(rows) - 1)]
-    starts = np.flatnonzero(new)
-    group = np.cumsum(new) - 1
+    starts, group = _groups(bridges, hour)
     values = np.array([[np.nan if v is None else v for v in r[3:]] for r in rows], np.float64)
     present = ~np.isnan(values)
     n_q = np.add.reduceat(present.astype(np.int64), starts, axis=0).tolist()
@@ -456,33 +588,23 @@ def _write(conn: Connection | Session, rows: Sequence[Sequence[Any]]) -> int:
     key = (group[row_of] << 24) | (quantity.astype(np.int64) << 16) | (
         _bins(values[row_of, quantity]) - ZERO_BIN)
     entries, counts = np.unique(key, return_counts=True)
-    bounds = np.searchsorted(entries >> 24, np.arange(len(starts) + 1)).tolist()
-    records: dict[int, NDArray[Any]] = {}
+    blobs = _blobs(entries, counts, len(starts))
     out = []
-    for i, (lo, hi) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
-        top = int(counts[lo:hi].max()) if hi > lo else 0
-        width = 1 if top < 1 << 8 else 2 if top < 1 << 16 else 4
-        if width not in records:
-            records[width] = np.empty(len(entries), _RECORDS[width])
-            records[width]["q"] = (entries >> 16) & 0xFF
-            records[width]["k"] = (entries & 0xFFFF) + ZERO_BIN
-            # (clipped: entries of hours that need a wider count are never packed here)
-            records[width]["c"] = np.minimum(counts, (1 << 8 * width) - 1)
-        first = int(starts[i])
+    for i, first in enumerate(starts.tolist()):
         out.append({"bridge_id": bridges[first], "hour": _when(int(hour[first]) * HOUR_US),
                     "passages": int(verdicts[i].sum()),
                     **{f"n_{v}": int(verdicts[i, j]) for j, v in enumerate(VERDICTS)},
                     **{n: n_q[i][j] for j, (_, n, _) in enumerate(_QUANTITY_COLUMNS)},
                     **{m: max_q[i][j] for j, (_, _, m) in enumerate(_QUANTITY_COLUMNS)},
-                    "histograms": bytes([LAYOUT_VERSION, width])
-                    + records[width][lo:hi].tobytes()})
-    conn.execute(_INSERT, out)
+                    "histograms": blobs[i]})
+    conn.execute(HOURLY.insert, out)
     return len(out)
 
 
-def stored(conn: Connection | Session, bridge_id: str | None = None) -> list[dict[str, Any]]:
-    """The rollup rows (of one bridge, or all) in key order, as mappings."""
-    stmt = select(passage_rollups_table).order_by(R.bridge_id, R.hour)
+def stored(conn: Connection | Session, bridge_id: str | None = None,
+           level: Level = HOURLY) -> list[dict[str, Any]]:
+    """The rollup rows of a level (of one bridge, or all) in key order, as mappings."""
+    stmt = select(level.table).order_by(level.table.c.bridge_id, level.key)
     if bridge_id is not None:
-        stmt = stmt.where(R.bridge_id == bridge_id)
+        stmt = stmt.where(level.table.c.bridge_id == bridge_id)
     return [dict(r._mapping) for r in conn.execute(stmt)]

@@ -167,6 +167,7 @@ def by_id(db: Session | Connection, passage_id: str) -> Any | None:
 
 #: Microseconds per summary bucket on SQLite (months are calendar months, see _bucket_start).
 _MICROS = {"hour": 3_600_000_000, "day": 86_400_000_000}
+_STEP = {"hour": timedelta(hours=1), "day": timedelta(days=1)}
 
 
 def _bucket_start(dialect: str, bucket: str, at: ColumnElement[Any]) -> ColumnElement[Any]:
@@ -201,14 +202,35 @@ class SummaryBucket:
     stats: dict[str, tuple[int, float, float]]
 
 
+def _ceil(t: datetime, width: str) -> datetime:
+    """Start of the first UTC hour or day that begins at or after ``t``."""
+    floor = bucket_floor(t, width)
+    return floor if floor == t else floor + _STEP[width]
+
+
+def _rollup_ranges(since: datetime, until: datetime, bucket: str,
+                   ) -> list[tuple[rollup.Level, datetime, datetime]]:
+    """The whole days (for day and month buckets) and the other whole hours of the window
+    ``[since, until)``, each with the rollup level that holds them (empty ranges left out)."""
+    first, last = _ceil(since, "hour"), max(bucket_floor(until, "hour"), _ceil(since, "hour"))
+    day_lo, day_hi = _ceil(since, "day"), bucket_floor(until, "day")
+    if bucket == "hour" or day_lo >= day_hi:
+        ranges = [(rollup.HOURLY, first, last)]
+    else:
+        ranges = [(rollup.HOURLY, first, day_lo), (rollup.DAILY, day_lo, day_hi),
+                  (rollup.HOURLY, day_hi, last)]
+    return [(level, lo, hi) for level, lo, hi in ranges if lo < hi]
+
+
 def summary_rows(db: Session, bridge_id: str, since: datetime, until: datetime,
                  bucket: str) -> list[SummaryBucket]:
     """Aggregates of a bridge's passages with ``since <= passed_at < until`` per bucket, in
     time order (buckets without passages left out).
 
-    The whole UTC hours of the window come from the hourly rollup (app.passage_rollup, which
-    keeps archived passages): counts and maxima summed and maximised in SQL over the
-    rollup's primary-key range, histograms merged in numpy. The partial hours at either end
+    The whole UTC days of the window (for day and month buckets) come from the daily
+    rollup, the other whole hours from the hourly one (app.passage_rollup, which keeps
+    archived passages): counts and maxima summed and maximised in SQL over the rollup's
+    primary-key range, histograms merged in numpy. The partial hours at either end
     (``since`` or ``until`` not on the hour) come from the stored passages, reduced by the
     same code. Counts and maxima are exact; p95 is the upper edge of the histogram bin that
     holds the nearest-rank 95th percentile (the ceil(0.95 n)-th smallest value), capped at
@@ -216,9 +238,7 @@ def summary_rows(db: Session, bridge_id: str, since: datetime, until: datetime,
     """
     dialect = db.get_bind().dialect.name
     since, until = since.astimezone(UTC), until.astimezone(UTC)
-    first = bucket_floor(since, "hour")
-    if first < since:
-        first += timedelta(hours=1)
+    first = _ceil(since, "hour")
     last = max(bucket_floor(until, "hour"), first)
     totals: dict[datetime, dict[str, Any]] = {}
     parts: list[rollup.Histograms] = []
@@ -227,19 +247,24 @@ def summary_rows(db: Session, bridge_id: str, since: datetime, until: datetime,
     def group(start: datetime) -> int:
         return index.setdefault(start, len(index))
 
-    if first < last:
-        start_of = _bucket_start(dialect, bucket, R.hour).label("start")
-        window = (R.bridge_id == bridge_id, R.hour >= first, R.hour < last)
-        counted = ["passages", *(f"n_{v}" for v in VERDICTS),
-                   *(f"n_{q}" for q in rollup.QUANTITIES)]
-        stmt = (select(start_of, *[func.sum(R[c]).label(c) for c in counted],
-                       *[func.max(R[f"max_{q}"]).label(f"max_{q}") for q in rollup.QUANTITIES])
-                .where(*window).group_by(start_of).order_by(start_of))
+    def add(start: datetime, columns: Mapping[Any, Any]) -> None:
+        totals[start] = (rollup.merge(totals[start], columns) if start in totals
+                         else dict(columns))
+
+    counted = ["passages", *(f"n_{v}" for v in VERDICTS), *(f"n_{q}" for q in rollup.QUANTITIES)]
+    for level, lo, hi in _rollup_ranges(since, until, bucket):
+        c = level.table.c
+        start_of = _bucket_start(dialect, bucket, level.key).label("start")
+        window = (c.bridge_id == bridge_id, level.key >= lo, level.key < hi)
+        stmt = (select(start_of, *[func.sum(c[n]).label(n) for n in counted],
+                       *[func.max(c[f"max_{q}"]).label(f"max_{q}") for q in rollup.QUANTITIES])
+                .where(*window).group_by(start_of))
         by_sql_start = {}  # group by bucket start as the SQL gives it
         for r in db.execute(stmt):
-            totals[bucket_datetime(r.start)] = dict(r._mapping)
-            by_sql_start[r.start] = group(bucket_datetime(r.start))
-        blobs = db.execute(select(start_of, R.histograms).where(*window)).all()
+            start = bucket_datetime(r.start)
+            add(start, r._mapping)
+            by_sql_start[r.start] = group(start)
+        blobs = db.execute(select(start_of, c.histograms).where(*window)).all()
         if blobs:  # any order; unpacked as tuples (a Row's attribute access is slower)
             starts, histograms = zip(*blobs, strict=True)
             parts.append(rollup.parse(histograms, [by_sql_start[s] for s in starts]))
@@ -251,8 +276,7 @@ def summary_rows(db: Session, bridge_id: str, since: datetime, until: datetime,
         for hour in rollup.hours(r._mapping for r in db.execute(stmt)):
             start = bucket_floor(lo, bucket)
             parts.append(rollup.Histograms.of(hour.counts, group(start)))
-            totals[start] = (rollup.merge(totals[start], hour.columns) if start in totals
-                             else hour.columns)
+            add(start, hour.columns)
     p95 = rollup.Histograms.concat(parts).p95()
     out = []
     for start in sorted(totals):

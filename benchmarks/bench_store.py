@@ -22,9 +22,9 @@ summary latency, and ingest latency on a bulk-loaded database (SQLite and Postgr
    row (``--pg-load copy``) or, for sizes Python cannot make in time, ``COPY`` of the encoded
    templates and ``INSERT ... SELECT`` in PostgreSQL (``--pg-load sql``, see
    :func:`load_postgres`); then ``VACUUM ANALYZE`` (SQLite ``ANALYZE``), and the hourly
-   rollup the summary reads is built from the loaded rows (``app.passage_rollup.rebuild``:
-   the load bypasses the writer that keeps it). The rows are checked to decode through
-   ``app.passage_store.answers``.
+   and daily rollups the summary reads are built from the loaded rows
+   (``app.passage_rollup.rebuild``: the load bypasses the writer that keeps them). The rows
+   are checked to decode through ``app.passage_store.answers``.
 4. **Measure** through a real uvicorn (``python -m app.cli serve``, keep-alive HTTP/1.1 from
    this process): every listing filter (100-row pages, ``--reps`` repetitions after 2 warm-up
    requests), 20 consecutive cursor pages, the summary (day over 365 days, month over the
@@ -409,8 +409,9 @@ def check_stored(url: str, n: int = 500) -> None:
 
 
 def build_rollups(url: str) -> float:
-    """Fill the hourly rollup from the bulk-loaded passages (the load bypasses the writer
-    that keeps it): app.passage_rollup.rebuild in one transaction, then the table analysed
+    """Fill the hourly and daily rollups from the bulk-loaded passages (the load bypasses
+    the writer that keeps them): app.passage_rollup.rebuild in one transaction, then the
+    tables analysed
     (SQLite: and the WAL checkpointed into the file); returns seconds."""
     from sqlalchemy import create_engine
 
@@ -423,9 +424,10 @@ def build_rollups(url: str) -> float:
     with engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
         if engine.dialect.name == "sqlite":
             conn.exec_driver_sql("ANALYZE passage_rollups")
+            conn.exec_driver_sql("ANALYZE passage_rollups_daily")
             conn.exec_driver_sql("PRAGMA wal_checkpoint(TRUNCATE)")
         else:
-            conn.exec_driver_sql("VACUUM ANALYZE passage_rollups")
+            conn.exec_driver_sql("VACUUM ANALYZE passage_rollups, passage_rollups_daily")
     seconds = time.perf_counter() - t
     engine.dispose()
     return seconds
@@ -445,7 +447,8 @@ def sizes_sqlite(path: Path, rows: int) -> dict[str, Any]:
     con.close()
     size = path.stat().st_size
     return {"total": size, "per_row": size / rows, "split": split,
-            "rollup_per_row": split.get("passage_rollups", 0) / rows}
+            "rollup_per_row": (split.get("passage_rollups", 0)
+                               + split.get("passage_rollups_daily", 0)) / rows}
 
 
 def sizes_postgres(url: str, rows: int) -> dict[str, Any]:
@@ -456,14 +459,15 @@ def sizes_postgres(url: str, rows: int) -> dict[str, Any]:
             "SELECT pg_relation_size('passages'), pg_table_size('passages') - "
             "pg_relation_size('passages'), pg_indexes_size('passages'), "
             "pg_total_relation_size('passages'), pg_total_relation_size('passage_contexts'), "
-            "pg_total_relation_size('passage_rollups')"
+            "pg_total_relation_size('passage_rollups') "
+            "+ pg_total_relation_size('passage_rollups_daily')"
         ).fetchone()
         split = dict(con.execute(
             "SELECT indexrelname, pg_relation_size(indexrelid) FROM pg_stat_user_indexes "
             "WHERE relname = 'passages'").fetchall())
         db = con.execute("SELECT pg_database_size(current_database())").fetchone()[0]
     split = {"passages (heap)": heap, "passages (toast, fsm, vm)": toast_etc, **split,
-             "passage_contexts": contexts, "passage_rollups (with its key)": rollups}
+             "passage_contexts": contexts, "passage_rollups and _daily (with their keys)": rollups}
     whole = total + contexts + rollups
     return {"total": whole, "per_row": whole / rows, "split": split, "indexes": indexes,
             "table": heap + toast_etc, "database": db, "rollup_per_row": rollups / rows}
@@ -822,7 +826,7 @@ def report(backend: str, res: dict[str, Any], command: str) -> str:
     lines += ["", "Summary, GET /v1/bridges/line-001/summary through uvicorn (p50/p95; "
               "repetitions as given, fewer than asked when a query takes over 60 s in all; "
               "target day over a year p50 <= 200 ms), and in this process "
-              "(app.passage_store.summary_rows) the aggregate query over the hourly rollup "
+              "(app.passage_store.summary_rows) the first aggregate query over a rollup "
               "and the rest: the histograms' query, the partial hours' passages if any, and "
               "merging the histograms into p95 in numpy:", "",
               "| query | buckets | passages | reps | HTTP p50 ms | HTTP p95 ms | verdict | "
@@ -871,7 +875,7 @@ def compact_plan(text: str) -> str:
 def _load_text(load: dict[str, float]) -> str:
     if "insert_s" not in load:  # an earlier run that recorded the total only
         return f"{load['total_s']:.0f} s (rows, indexes and analyse)"
-    rollup = (f" + {load['rollup_s']:.0f} s hourly rollup (app.passage_rollup.rebuild)"
+    rollup = (f" + {load['rollup_s']:.0f} s rollups (app.passage_rollup.rebuild)"
               if "rollup_s" in load else "")
     return (f"{load['insert_s']:.0f} s + {load['index_s']:.0f} s indexes + "
             f"{load['analyze_s']:.0f} s analyse{rollup}")
@@ -910,7 +914,7 @@ def run_backend(backend: str, url: str, db_path: Path | None, sets: list[list[An
                     else load_postgres(url, synth, args.pg_load))
         print(f"[{backend}] loaded {rows:,} rows in {time.perf_counter() - t:.0f} s", flush=True)
         load["rollup_s"] = build_rollups(url)
-        print(f"[{backend}] hourly rollup built in {load['rollup_s']:.1f} s", flush=True)
+        print(f"[{backend}] rollups built in {load['rollup_s']:.1f} s", flush=True)
         load["templates"] = sum(len(s) for s in sets)
         if sidecar is not None:
             sidecar.write_text(json.dumps(load))
@@ -924,7 +928,7 @@ def run_backend(backend: str, url: str, db_path: Path | None, sets: list[list[An
     sizes = (sizes_sqlite(db_path, stored) if db_path is not None
              else sizes_postgres(url, stored))
     print(f"[{backend}] {stored:,} rows, {sizes['per_row']:.0f} bytes each, of which the "
-          f"hourly rollup {sizes['rollup_per_row']:.1f}", flush=True)
+          f"rollups {sizes['rollup_per_row']:.1f}", flush=True)
     engine = create_engine(url)
     with engine.connect() as conn:
         seq0 = conn.execute(text("SELECT min(seq) FROM passages WHERE bridge_id = :b"),
@@ -967,7 +971,7 @@ def run_backend(backend: str, url: str, db_path: Path | None, sets: list[list[An
             "templates": load.get("templates", sum(len(s) for s in sets)), "load": load,
             "sizes": sizes,
             "size_label": "file / rows" if db_path is not None else
-            "pg_total_relation_size(passages) + passage_contexts + passage_rollups",
+            "pg_total_relation_size(passages) + passage_contexts + passage_rollups(_daily)",
             "verdicts": verdicts, "reads": reads, "ingest": ingest, "plans": plans,
             "reps": args.reps, "server": server, "load_before": load_before,
             "load_after": load_after, "speed": speed, "stored": stored,
@@ -995,6 +999,8 @@ def main() -> int:
                         "the same sizes loaded it (kept)")
     parser.add_argument("--write", action="store_true", help="update docs/benchmarks.md")
     args = parser.parse_args()
+    if args.workdir is not None:
+        Path(args.workdir).mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix="bench-store-", dir=args.workdir))
     models, _ = models_source(work)
     command = "`.venv/bin/python benchmarks/bench_store.py " + " ".join(sys.argv[1:]) + "`"

@@ -46,7 +46,7 @@ def get_summary(
 ) -> BridgeSummary:
     """The bridge's passages per UTC hour, day or month: count, verdicts, and the maximum
     and 95th percentile (an upper bound within 1 %) of each criterion's utilisation and each
-    measured response. Whole hours come from the hourly rollup and include archived
+    measured response. Whole days and hours come from the rollups and include archived
     passages; a partial hour at either end (since or until not on the hour) counts the
     stored passages only."""
     return JSONResponse(  # type: ignore[return-value]

@@ -10,7 +10,7 @@ from app.schemas.common import StoredDatetime
 
 #: Width of a summary bucket (UTC calendar hours, days or months).
 Bucket = Literal["hour", "day", "month"]
-#: How ``p95`` is computed (the same on SQLite and PostgreSQL): from the hourly rollup's
+#: How ``p95`` is computed (the same on SQLite and PostgreSQL): from the rollups'
 #: log-binned histograms (app.passage_rollup, bin ratio 1.01).
 P95_METHOD = ("upper bound of the nearest-rank 95th percentile (the ceil(0.95 n)-th smallest "
               "of the n values of the bucket) within 1 %: the upper edge of the histogram bin "
@@ -43,9 +43,9 @@ class SummaryBucket(BaseModel):
 
 class BridgeSummary(BaseModel):
     """A bridge's passages in buckets; buckets without passages are left out. Whole UTC
-    hours come from the hourly rollup, which keeps archived passages; a partial hour at
-    either end of the window (since or until not on the hour) counts the stored passages
-    only."""
+    days and hours come from the daily and hourly rollups, which keep archived passages; a
+    partial hour at either end of the window (since or until not on the hour) counts the
+    stored passages only."""
 
     bridge_id: str
     bucket: Bucket

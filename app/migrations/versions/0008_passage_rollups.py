@@ -17,7 +17,7 @@ from collections.abc import Sequence
 import sqlalchemy as sa
 from alembic import op
 
-from app.passage_rollup import rebuild
+from app.passage_rollup import rebuild_hours
 
 # revision identifiers, used by Alembic.
 revision: str = "0008"
@@ -51,7 +51,7 @@ def upgrade() -> None:
         sa.Column("histograms", sa.LargeBinary(), nullable=False),
         sqlite_with_rowid=False,
     )
-    rebuild(op.get_bind())
+    rebuild_hours(op.get_bind())
 
 
 def downgrade() -> None:

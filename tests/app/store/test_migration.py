@@ -1,7 +1,7 @@
 """Migration 0007 on a database written in the 0006 layout (a JSON answer per passage): every
 stored answer comes back byte for byte from the compact layout, an answer of an older shape is
 kept verbatim, the sequence continues, and a downgrade gives the JSON answers back. Migration
-0008 fills the hourly rollup from the stored passages."""
+0008 fills the hourly rollup from the stored passages, 0009 the daily one from the hourly."""
 
 from __future__ import annotations
 
@@ -88,12 +88,13 @@ def test_0006_rows_upgrade_byte_for_byte_and_downgrade(
 
 
 
-def test_0008_fills_the_rollups_of_0007_passages_and_downgrades(
+def test_0008_and_0009_fill_the_rollups_of_0007_passages_and_downgrade(
     make_settings: Callable[..., Settings],
 ) -> None:
     """Passages stored by the service, the database downgraded to 0007 (the rollups gone),
-    upgraded again: migration 0008 fills the rollups from the passages equal, byte for byte,
-    to those the writer had kept, and the summary answers as before."""
+    upgraded again: migration 0008 fills the hourly rollups from the passages and 0009 the
+    daily ones from the hourly, equal, byte for byte, to those the writer had kept (also
+    after a downgrade to 0008 alone), and the summary answers as before."""
     settings = make_settings()
     window = {"bucket": "hour", "since": "2026-03-01T00:00:00Z", "until": "2026-03-02T00:00:00Z"}
     with TestClient(create_app(settings)) as client:
@@ -109,15 +110,22 @@ def test_0008_fills_the_rollups_of_0007_passages_and_downgrades(
     engine = sa.create_engine(settings.database_url)
     try:
         with engine.connect() as conn:
-            kept = passage_rollup.stored(conn)
+            kept = [passage_rollup.stored(conn, level=level)
+                    for level in (passage_rollup.HOURLY, passage_rollup.DAILY)]
         cfg = _alembic(settings.database_url.replace("%", "%%"))
+        command.downgrade(cfg, "0008")
+        assert "passage_rollups_daily" not in sa.inspect(engine).get_table_names()
+        command.upgrade(cfg, "head")
+        with engine.connect() as conn:
+            assert passage_rollup.stored(conn, level=passage_rollup.DAILY) == kept[1]
         command.downgrade(cfg, "0007")
         assert "passage_rollups" not in sa.inspect(engine).get_table_names()
         command.upgrade(cfg, "head")
         with engine.connect() as conn:
-            assert passage_rollup.stored(conn) == kept
+            assert [passage_rollup.stored(conn, level=level) for level in (
+                passage_rollup.HOURLY, passage_rollup.DAILY)] == kept
     finally:
         engine.dispose()
-    assert len(kept) == 10
+    assert len(kept[0]) == 10 and len(kept[1]) == 1
     with TestClient(create_app(settings)) as client:
         assert client.get("/v1/bridges/paper-23m/summary", params=window).json() == summary

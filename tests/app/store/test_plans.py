@@ -1,6 +1,6 @@
 """Every listing is served by an index in its order: the query plans of each filter, alone and
 with a bridge, both orders, with and without a cursor, have no full scan and no sort. The
-summary reads a primary-key range of the hourly rollup.
+summary reads primary-key ranges of the hourly and daily rollups.
 
 SQLite: ``EXPLAIN QUERY PLAN`` of the statement the service runs. PostgreSQL: ``EXPLAIN`` with
 sequential scans and sorts priced out, so a plan still showing one has no index to use.
@@ -9,7 +9,8 @@ sequential scans and sorts priced out, so a plan still showing one has no index 
 from __future__ import annotations
 
 import itertools
-from datetime import UTC, datetime
+import re
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 import pytest
@@ -82,8 +83,11 @@ def test_every_listing_is_an_index_range_in_order(database_url: str, order: str)
 
 @pytest.mark.parametrize("bucket", ["hour", "day", "month"])
 def test_the_summary_reads_a_rollup_key_range(database_url: str, bucket: str) -> None:
-    """The summary's statements on the rollup (app.passage_store.summary_rows over whole
-    hours) are a range of its primary key for one bridge: no scan of it, no sort of it."""
+    """The summary's statements on the rollups (app.passage_store.summary_rows over whole
+    hours and days) are each a range of the primary key of the hourly or the daily rollup
+    for one bridge: no scan of it, no sort of it. The window starts and ends inside a day,
+    so a day or month summary reads whole days from the daily rollup and the hours at either
+    end from the hourly one."""
     engine = make_engine(database_url)
     statements: list[tuple[str, Any]] = []
 
@@ -93,7 +97,8 @@ def test_the_summary_reads_a_rollup_key_range(database_url: str, bucket: str) ->
 
     event.listen(engine, "before_cursor_execute", grab)
     with Session(engine) as session:
-        store.summary_rows(session, "b", T0, T1, bucket)
+        store.summary_rows(session, "b", T0 + timedelta(hours=5), T1 - timedelta(hours=3),
+                           bucket)
     event.remove(engine, "before_cursor_execute", grab)
     sqlite = engine.dialect.name == "sqlite"
     plans = []
@@ -106,17 +111,21 @@ def test_the_summary_reads_a_rollup_key_range(database_url: str, bucket: str) ->
             plans.append([str(r[-1] if sqlite else r[0])
                           for r in conn.exec_driver_sql(prefix + statement, parameters)])
     engine.dispose()
-    assert len(plans) == 2 and all("FROM passage_rollups" in s for s, _ in statements)
-    for plan in plans:
+    tables = ["passage_rollups"] * 2 if bucket == "hour" else [
+        "passage_rollups"] * 2 + ["passage_rollups_daily"] * 2 + ["passage_rollups"] * 2
+    assert [re.search(r"FROM (passage_rollups\w*)", s)[1] for s, _ in statements] == tables
+    for plan, table in zip(plans, tables, strict=True):
+        key = "day" if table.endswith("daily") else "hour"
         assert not any(("SCAN" in s and "INDEX" not in s) or "Seq Scan" in s for s in plan), plan
         if sqlite:
-            assert ("SEARCH passage_rollups USING PRIMARY KEY (bridge_id=? AND hour>? AND "
-                    "hour<?)") in plan, plan
+            assert (f"SEARCH {table} USING PRIMARY KEY (bridge_id=? AND {key}>? AND "
+                    f"{key}<?)") in plan, plan
         else:
-            assert "Index Scan using passage_rollups_pkey" in "\n".join(plan), plan
+            assert f"Index Scan using {table}_pkey" in "\n".join(plan), plan
             cond = next(s for s in plan if "Index Cond" in s)
-            assert "bridge_id" in cond and "hour >=" in cond and "hour <" in cond, plan
+            assert "bridge_id" in cond and f"{key} >=" in cond and f"{key} <" in cond, plan
     # the histograms unsorted (any order merges alike); the aggregate sorts its buckets only
     # (GROUP BY a bucket start: a temporary b-tree of the window's rollup rows on SQLite, a
     # sort of the hashed buckets on PostgreSQL)
-    assert not any("TEMP B-TREE" in s or "Sort" in s for s in plans[1]), plans[1]
+    for histograms in plans[1::2]:
+        assert not any("TEMP B-TREE" in s or "Sort" in s for s in histograms), histograms

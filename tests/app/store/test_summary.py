@@ -36,6 +36,12 @@ DENSE = START + timedelta(days=3)
 P95_RATIO = 1.01 * (1 + 1e-12)
 
 
+def _rollups(conn: Any) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The hourly and the daily rollup rows."""
+    return (passage_rollup.stored(conn, level=passage_rollup.HOURLY),
+            passage_rollup.stored(conn, level=passage_rollup.DAILY))
+
+
 def _iso(t: datetime) -> str:
     return t.isoformat().replace("+00:00", "Z")
 
@@ -179,10 +185,11 @@ def test_writer_rollup_equals_rebuild_and_survives_the_archive(
     engine = make_engine(database_url)
     try:
         with engine.begin() as conn:
-            written = passage_rollup.stored(conn)
-            assert passage_rollup.rebuild(conn) == len(written)
-            assert passage_rollup.stored(conn) == written
-        assert sum(r["passages"] for r in written) == len(items)
+            written = _rollups(conn)
+            assert passage_rollup.rebuild(conn) == sum(map(len, written))
+            assert _rollups(conn) == written
+        for level in written:
+            assert sum(r["passages"] for r in level) == len(items)
         before = {w: client.get("/v1/bridges/paper-23m/summary", params={
             "bucket": w[0], "since": _iso(w[1]), "until": _iso(w[2])}).json()
             for w in WINDOWS[:3]}
@@ -249,11 +256,12 @@ def test_concurrent_writers_into_one_hour(make_settings: Callable[..., Settings]
     try:
         assert not errors, errors
         with engines[0].begin() as conn:
-            written = passage_rollup.stored(conn)
+            written = _rollups(conn)
             passage_rollup.rebuild(conn)
-            assert passage_rollup.stored(conn) == written
-        assert sum(r["passages"] for r in written) == 1 + 2 * sum(1 + i % 3 for i in range(40))
-        assert len(written) == 2
+            assert _rollups(conn) == written
+        for level in written:
+            assert sum(r["passages"] for r in level) == 1 + 2 * sum(1 + i % 3 for i in range(40))
+        assert len(written[0]) == 2 and len(written[1]) == 1
     finally:
         for e in engines:
             e.dispose()
