@@ -257,11 +257,14 @@ def test_resonant_moving_forces_on_two_spans_match_modal_superposition():
         peak = np.max(np.abs(reference[:, k]))
         error = np.max(np.abs(fe[:, k] - reference[:, k])) / peak  # 2e-5 measured
         assert error <= 1e-3, f"mid-span {k + 1}: {error:.2e} of the peak"
-    # resonance: the first mode's free vibration after the train is nearly the sum of the
-    # single axles' (8 x in phase, 5.4 x with 2 % damping over 7 periods)
+    # resonance: the axles leave one period T = 1 / f1 apart, so the first mode's free
+    # vibrations after the train add in phase: sum_k exp(zeta w1 k T) (k = 0..7, 12.94) times
+    # that of the first axle alone (damped from its exit to the end)
     single = modal_history(np.zeros(1), t)
 
     def amplitude(y: np.ndarray) -> float:
         return float(np.hypot(y[0, -1], y[2, -1] / omegas[0]))
 
-    assert amplitude(train) > 4.0 * amplitude(single), "the speed is resonant: build-up"
+    in_phase = np.sum(np.exp(zetas[0] * omegas[0] * np.arange(n_axles) * spacing / speed))
+    assert amplitude(train) / amplitude(single) == pytest.approx(in_phase, rel=1e-3), (
+        "resonant build-up")
