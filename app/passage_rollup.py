@@ -159,12 +159,17 @@ def add_counts(blob: bytes, counts: Counts) -> bytes:
             merged[key] = merged.get(key, 0) + c
         return pack(merged)
     keys = (old["q"].astype(np.int64) << 16) + old["k"] - ZERO_BIN
-    total = old["c"].astype(np.int64)
     new = np.array(sorted(((q << 16) + k - ZERO_BIN, c) for (q, k), c in counts.items()),
                    dtype=np.int64).reshape(-1, 2)
     at = np.searchsorted(keys, new[:, 0])
     hit = at < len(keys)
     hit[hit] = keys[at[hit]] == new[hit, 0]
+    if hit.all() and int(old["c"][at].max()) + int(new[:, 1].max()) < 1 << 8 * blob[1]:
+        # every bin already there and no count outgrows the width: counts added in place
+        out_blob = bytearray(blob)
+        np.frombuffer(out_blob, old.dtype, offset=2)["c"][at] += new[:, 1].astype(old.dtype["c"])
+        return bytes(out_blob)
+    total = old["c"].astype(np.int64)
     total[at[hit]] += new[hit, 1]
     keys = np.insert(keys, at[~hit], new[~hit, 0])
     total = np.insert(total, at[~hit], new[~hit, 1])

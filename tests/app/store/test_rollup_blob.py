@@ -1,5 +1,6 @@
 """The writer's histogram merge (app.passage_rollup.add_counts) against the reference
-definition pack(unpack(blob) + counts), on both of its paths (dict and numpy)."""
+definition pack(unpack(blob) + counts), on each of its paths (dict, numpy, and counts added
+in place when every bin is already stored)."""
 
 from __future__ import annotations
 
@@ -30,6 +31,26 @@ def test_adding_counts_to_a_blob_is_the_packed_sum(stored: int) -> None:
         merged = add_counts(pack(old), new)
         assert merged == pack(expected)
         assert unpack(merged) == expected
+
+
+@pytest.mark.parametrize("stored", [_NUMPY_RECORDS, 3000])
+def test_adding_to_stored_bins_only_is_the_packed_sum(stored: int) -> None:
+    """The in-place path (every new bin already stored), at and across a count width: a
+    count that outgrows its width widens the whole blob."""
+    rng = random.Random(stored)
+    for width_top in (200, 255, 65_000, 65_535, 10**6):
+        keys = sorted({(rng.randrange(12), rng.randrange(ZERO_BIN, 32768))
+                       for _ in range(2 * stored)})[:stored]
+        old = {k: rng.randrange(1, width_top) for k in keys}
+        old[keys[0]] = width_top - 1
+        for bump in (1, 2):  # the top count reaches width_top, then width_top + 1
+            new = {keys[0]: bump, **{k: 1 for k in rng.sample(keys[1:], 11)}}
+            expected = dict(old)
+            for k, c in new.items():
+                expected[k] += c
+            merged = add_counts(pack(old), new)
+            assert merged == pack(expected), (width_top, bump)
+            assert unpack(merged) == expected
 
 
 @pytest.mark.parametrize("cells", [4_000_000, 50])  # one dense table; a chunk of groups each
