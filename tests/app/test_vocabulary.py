@@ -23,6 +23,9 @@ from simcore.config import BridgeConfig, PassageConfig
 
 #: simcore bridge keys that are numerical choices, not properties of a bridge.
 NOT_A_PROPERTY = {"n_elements"}
+#: simcore bridge keys the service does not register yet: the span lengths of a continuous
+#: girder (issue 13, item 2; simcore has them, the service part follows).
+NOT_YET_IN_THE_SERVICE = {"spans_m"}
 
 
 def _simcore_range(info: FieldInfo) -> Range:
@@ -52,7 +55,7 @@ def _app_range(model: type[BridgeCreate] | type[BridgeUpdate], name: str) -> Ran
 
 
 def test_bridge_names_equal_simcore() -> None:
-    simcore_names = set(BridgeConfig.model_fields) - NOT_A_PROPERTY
+    simcore_names = set(BridgeConfig.model_fields) - NOT_A_PROPERTY - NOT_YET_IN_THE_SERVICE
     assert set(BRIDGE_RANGES) == simcore_names
     assert set(SECTION_DEFAULTS) == simcore_names - {"span_m", "elastic_modulus_pa",
                                                     "damping_ratio"}
