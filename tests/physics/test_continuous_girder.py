@@ -9,8 +9,9 @@ of moving forces.
 
 import numpy as np
 import pytest
-from scipy.integrate import quad, solve_ivp
+from scipy.integrate import quad
 from scipy.optimize import brentq
+from scipy.signal import cont2discrete, lfilter, ss2tf
 
 from simcore.bridge import BridgeModel
 from simcore.config import BridgeConfig, validate_config
@@ -203,8 +204,8 @@ def two_span_modes(span: float) -> tuple[tuple[float, float], list]:
 
 def test_resonant_moving_forces_on_two_spans_match_modal_superposition():
     """A series of equal axle loads at the resonant speed (spacing x first frequency) over
-    two equal spans: FE (2-mode basis) vs the two closed-form modes integrated by RK
-    (solve_ivp, rtol 1e-9), within 0.1 % of the peak at both mid-spans.
+    two equal spans: FE (2-mode basis, Newmark) vs the two closed-form modes integrated
+    exactly (state space with a first-order hold), within 0.1 % of the peak at both mid-spans.
 
     Modal damping from the model's definition (Rayleigh, ``damping_ratio`` at the first
     vertical and first lateral mode), computed from the closed-form frequencies.
@@ -220,7 +221,7 @@ def test_resonant_moving_forces_on_two_spans_match_modal_superposition():
         "train": {"model": "moving_force", "axle_positions_m": list(spacing * np.arange(n_axles)),
                   "axle_loads_n": [p] * n_axles},
         "speed_kmh": 3.6 * speed,
-        "solver": {"n_modes": 2, "dt_s": 1e-4},
+        "solver": {"n_modes": 2, "dt_s": 2e-4},
     })
     result = solve_moving_force(config)
     assert result.observations is not None
@@ -236,18 +237,20 @@ def test_resonant_moving_forces_on_two_spans_match_modal_superposition():
                        for f in shapes])
 
     def modal_history(axles: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Modal coordinates and rates ``(4, n_steps)`` of axle loads ``p`` at ``axles``."""
-        def rhs(time: float, y: np.ndarray) -> np.ndarray:
-            x = speed * time - axles
-            on = (x >= 0.0) & (x <= 2 * L)
-            force = np.array([p * np.sum(f(x[on])) for f in shapes]) / masses
-            q, qd = y[:2], y[2:]
-            return np.concatenate([qd, force - 2 * zetas * omegas * qd - omegas**2 * q])
-
-        sol = solve_ivp(rhs, (0.0, t[-1]), np.zeros(4), method="DOP853", t_eval=t,
-                        rtol=1e-9, atol=1e-15)
-        assert sol.success
-        return sol.y
+        """Modal coordinates and rates ``(4, n_steps)`` of axle loads ``p`` at ``axles``,
+        exact for the modal forces interpolated linearly on a grid 10 times finer than ``t``
+        (state space discretised with a first-order hold, run by ``lfilter``)."""
+        fine = np.linspace(0.0, t[-1], 10 * (t.size - 1) + 1)
+        x = speed * fine[:, None] - axles[None, :]
+        on = (x >= 0.0) & (x <= 2 * L)
+        out = []
+        for f, w, z, mass in zip(shapes, omegas, zetas, masses, strict=True):
+            force = p * np.where(on, f(np.clip(x, 0.0, 2 * L)), 0.0).sum(axis=1) / mass
+            system = (np.array([[0.0, 1.0], [-(w**2), -2 * z * w]]), np.array([[0.0], [1.0]]),
+                      np.eye(2), np.zeros((2, 1)))
+            num, den = ss2tf(*cont2discrete(system, fine[1], method="foh")[:4])
+            out.append([lfilter(num[i], den, force)[::10] for i in range(2)])  # q, q'
+        return np.array([out[0][0], out[1][0], out[0][1], out[1][1]])
 
     t = result.time_s
     train = modal_history(spacing * np.arange(n_axles), t)
@@ -255,7 +258,7 @@ def test_resonant_moving_forces_on_two_spans_match_modal_superposition():
     reference = train[:2].T @ np.array([f(points) for f in shapes])  # (n_steps, 2)
     for k in range(2):
         peak = np.max(np.abs(reference[:, k]))
-        error = np.max(np.abs(fe[:, k] - reference[:, k])) / peak  # 2e-5 measured
+        error = np.max(np.abs(fe[:, k] - reference[:, k])) / peak  # 1.1e-4 measured
         assert error <= 1e-3, f"mid-span {k + 1}: {error:.2e} of the peak"
     # resonance: the axles leave one period T = 1 / f1 apart, so the first mode's free
     # vibrations after the train add in phase: sum_k exp(zeta w1 k T) (k = 0..7, 12.94) times
