@@ -133,7 +133,7 @@ class ElementLocation:
     """Where points lie in the mesh, arrays of the points' shape."""
 
     element: np.ndarray  #: element index (int)
-    xi: np.ndarray  #: local coordinate in [0, 1]
+    xi: np.ndarray  #: local coordinate, in [0, 1] on the girder
     length_m: np.ndarray  #: length of that element [m]
 
 
@@ -178,7 +178,7 @@ class BridgeModel:
         """Element, local coordinate and element length of points ``x_m`` on the girder.
 
         A point on a node belongs to the element to its right (the last node to the last
-        element); points off the girder are clipped to the end elements.
+        element); points off the girder get the end elements (and an ``xi`` outside [0, 1]).
         """
         x = np.asarray(x_m, dtype=float)
         n_per_span = self.config.n_elements

@@ -210,6 +210,9 @@ class PassageResult:
         for i, run in enumerate(runs[:-1] if runs else ()):
             ax.plot(self.time_s, 1e3 * run, lw=0.8, alpha=0.7, label=f"run {i + 1}")
         label = f"run {len(runs)} (final)" if runs else "mid-span, girder axis"
+        obs = self.observations
+        if obs is not None and len(obs.names) > 1:
+            label += f", span {obs.spans[obs.governing()['displacement_m']]}"
         ax.plot(self.time_s, 1e3 * self.midspan_displacement_m, lw=1.6, color="k", label=label)
         ax.set_xlabel("time [s]")
         ax.set_ylabel("mid-span vertical displacement [mm] (downward +)")
