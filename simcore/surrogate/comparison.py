@@ -6,9 +6,15 @@ four models are compared on equal terms (same features, same scaling, same ``fit
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy import optimize
 from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 from sklearn.neural_network import MLPRegressor
@@ -85,6 +91,51 @@ class MLPSurrogateRegressor(RegressorMixin, BaseEstimator):
         return self.network_.predict(validate_data(self, X, dtype=np.float64, reset=False))
 
 
+@dataclass
+class CappedLBFGSB:
+    """L-BFGS-B marginal-likelihood optimiser of a Gaussian process with an iteration cap.
+
+    The call of scikit-learn's ``"fmin_l_bfgs_b"`` with ``maxiter`` passed on (scipy's
+    default is 15000, so ``max_iter=15000`` gives the same optimum); warns
+    :class:`~sklearn.exceptions.ConvergenceWarning` when L-BFGS-B does not converge. A class,
+    not a closure, so that the fitted model pickles.
+
+    Attributes
+    ----------
+    max_iter : int
+        Iteration cap of each run.
+    iterations : list of int
+        Iterations of every run so far (one per optimiser start).
+    """
+
+    max_iter: int
+    iterations: list[int] = field(default_factory=list)
+
+    def __call__(
+        self,
+        obj_func: Callable[[FloatArray], tuple[float, FloatArray]],
+        initial_theta: FloatArray,
+        bounds: FloatArray,
+    ) -> tuple[FloatArray, float]:
+        """Optimal log hyper-parameters and the objective there (negative log-likelihood)."""
+        result = optimize.minimize(
+            obj_func,
+            initial_theta,
+            method="L-BFGS-B",
+            jac=True,
+            bounds=bounds,
+            options={"maxiter": self.max_iter},
+        )
+        self.iterations.append(int(result.nit))
+        if not result.success:
+            warnings.warn(
+                f"L-BFGS-B stopped after {result.nit} iterations: {result.message}",
+                ConvergenceWarning,
+                stacklevel=2,
+            )
+        return result.x, float(result.fun)
+
+
 class GaussianProcessSurrogateRegressor(RegressorMixin, BaseEstimator):
     """Gaussian process with an anisotropic RBF kernel plus white noise on scaled data.
 
@@ -96,6 +147,9 @@ class GaussianProcessSurrogateRegressor(RegressorMixin, BaseEstimator):
     ----------
     n_restarts_optimizer : int
         Restarts of the marginal-likelihood optimiser.
+    max_iter : int
+        Iteration cap of each L-BFGS-B run of the optimiser (:class:`CappedLBFGSB`); the
+        default is scipy's.
     random_state : numpy.random.Generator, int or None
         Seeds the optimiser restarts.
 
@@ -103,12 +157,18 @@ class GaussianProcessSurrogateRegressor(RegressorMixin, BaseEstimator):
     ----------
     gp_ : GaussianProcessRegressor
         The fitted scikit-learn model (on scaled data).
+    n_iter_ : int
+        L-BFGS-B iterations of the longest optimiser run.
     """
 
     def __init__(
-        self, n_restarts_optimizer: int = 1, random_state: np.random.Generator | int | None = None
+        self,
+        n_restarts_optimizer: int = 1,
+        max_iter: int = 15000,
+        random_state: np.random.Generator | int | None = None,
     ) -> None:
         self.n_restarts_optimizer = n_restarts_optimizer
+        self.max_iter = max_iter
         self.random_state = random_state
 
     def fit(self, X: ArrayLike, y: ArrayLike) -> GaussianProcessSurrogateRegressor:
@@ -116,11 +176,13 @@ class GaussianProcessSurrogateRegressor(RegressorMixin, BaseEstimator):
         x_arr, y_arr = validate_data(self, X, y, dtype=np.float64, y_numeric=True)
         self.x_scaling_ = MinMaxScaling.fit(x_arr)
         self.y_scaling_ = MinMaxScaling.fit(y_arr[:, None])
+        optimiser = CappedLBFGSB(self.max_iter)
         kernel = ConstantKernel(1.0, (1e-3, 1e5)) * RBF(
             np.ones(x_arr.shape[1]), (1e-2, 1e3)
         ) + WhiteKernel(1e-3, (1e-12, 1.0))
         self.gp_ = GaussianProcessRegressor(
             kernel,
+            optimizer=optimiser,
             normalize_y=False,
             n_restarts_optimizer=self.n_restarts_optimizer,
             random_state=_seed(self.random_state),
@@ -128,6 +190,7 @@ class GaussianProcessSurrogateRegressor(RegressorMixin, BaseEstimator):
         self.gp_.fit(
             self.x_scaling_.transform(x_arr), self.y_scaling_.transform(y_arr[:, None])[:, 0]
         )
+        self.n_iter_ = max(optimiser.iterations)
         return self
 
     def predict(self, X: ArrayLike) -> FloatArray:

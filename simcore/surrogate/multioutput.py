@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 from sklearn.base import BaseEstimator, RegressorMixin, clone
+from sklearn.utils import Tags
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from simcore.surrogate.network import FloatArray, TanhNetwork
@@ -25,17 +26,24 @@ class MultiOutputSurrogate(RegressorMixin, BaseEstimator):
     ----------
     estimators_ : list of estimators
         One fitted clone per target column.
+    n_features_in_ : int
+        Number of input features seen in ``fit``.
+    n_outputs_ : int
+        Number of target columns; a 1-D ``Y`` counts as one column, and ``predict`` then
+        returns a 1-D array as well.
     """
 
     def __init__(self, estimator: BaseEstimator) -> None:
         self.estimator = estimator
 
     def fit(self, X: ArrayLike, Y: ArrayLike) -> MultiOutputSurrogate:
-        """Train on raw inputs ``X`` (n, d) and raw targets ``Y`` (n, k); returns ``self``."""
+        """Train on raw inputs ``X`` (n, d) and raw targets ``Y`` (n, k) or (n,); returns self."""
         x_arr, y_arr = validate_data(
             self, X, Y, dtype=np.float64, multi_output=True, y_numeric=True
         )
+        self._one_d_target = y_arr.ndim == 1
         y_arr = y_arr.reshape(len(y_arr), -1)
+        self.n_outputs_ = y_arr.shape[1]
         self.estimators_ = []
         base_seed = self.estimator.get_params().get("random_state")
         for column in range(y_arr.shape[1]):
@@ -46,10 +54,17 @@ class MultiOutputSurrogate(RegressorMixin, BaseEstimator):
         return self
 
     def predict(self, X: ArrayLike) -> FloatArray:
-        """Raw predictions ``(n, k)`` for raw inputs ``X`` (n, d)."""
+        """Raw predictions ``(n, k)`` for raw inputs ``X`` (n, d); ``(n,)`` after a 1-D fit."""
         check_is_fitted(self, "estimators_")
         x_arr: FloatArray = validate_data(self, X, dtype=np.float64, reset=False)
-        return np.column_stack([model.predict(x_arr) for model in self.estimators_])
+        prediction = np.column_stack([model.predict(x_arr) for model in self.estimators_])
+        return prediction[:, 0] if self._one_d_target else prediction
+
+    def __sklearn_tags__(self) -> Tags:
+        """Tags of a regressor that takes 1-D and 2-D targets."""
+        tags = super().__sklearn_tags__()
+        tags.target_tags.multi_output = True
+        return tags
 
     @property
     def networks_(self) -> list[TanhNetwork]:

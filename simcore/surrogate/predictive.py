@@ -34,9 +34,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy import special
 from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.utils import Tags
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from simcore.montecarlo.schema import DEFAULT_OUTPUTS
+from simcore.montecarlo.schema import DEFAULT_OUTPUTS, PARAMETER_COLUMNS
 from simcore.surrogate.bayesian import BayesianRegularizationRegressor
 from simcore.surrogate.network import FloatArray, TanhNetwork
 from simcore.surrogate.physics import (
@@ -50,6 +51,9 @@ from simcore.surrogate.physics import (
 LOG_CHI2_OFFSET = float(np.log(2.0) + np.euler_gamma)
 #: Normal quantile of the two-sided 90 % interval.
 Z_95 = float(special.ndtri(0.95))
+#: Fewest training samples: the power law of an output has up to 5 coefficients
+#: (:math:`\beta_0` and one per physics input), one more leaves a residual to model.
+MIN_SAMPLES = 6
 
 
 @dataclass(frozen=True)
@@ -160,6 +164,8 @@ class PredictiveSurrogate(RegressorMixin, BaseEstimator):
     models_ : list of OutputModel
     surrogate_log_std_ : ndarray, shape (k,)
         :math:`\\sigma_e` per output (zero until :meth:`calibrate`).
+    n_features_in_ : int
+        Always 4, the columns of :data:`~simcore.montecarlo.schema.PARAMETER_COLUMNS`.
     """
 
     def __init__(
@@ -181,14 +187,25 @@ class PredictiveSurrogate(RegressorMixin, BaseEstimator):
         self.random_state = random_state
 
     def fit(self, X: ArrayLike, Y: ArrayLike) -> PredictiveSurrogate:
-        """Fit on raw features ``X`` (n, 4) and positive raw targets ``Y`` (n, k).
+        """Fit on raw features ``X`` (n, 4) and positive raw targets ``Y`` (n, k); returns ``self``.
+
+        ``X`` holds :data:`~simcore.montecarlo.schema.PARAMETER_COLUMNS` (E [Pa], damping [1],
+        car-body mass [kg], speed [km/h]). A 1-D ``Y`` is one output, and :meth:`predict`
+        then returns a 1-D array as well.
 
         Raises
         ------
         ValueError
-            If a target is not positive, or ``Y`` has another width than ``outputs``.
+            If ``X`` has fewer than :data:`MIN_SAMPLES` rows, another number of columns than 4,
+            or a value that is not positive; if a target is not positive, or ``Y`` has another
+            width than ``outputs``.
         """
-        x, y = validate_data(self, X, Y, dtype=np.float64, multi_output=True, y_numeric=True)
+        x, y = validate_data(
+            self, X, Y, dtype=np.float64, multi_output=True, y_numeric=True,
+            ensure_min_samples=MIN_SAMPLES,
+        )
+        _check_features(x)
+        self._one_d_target = y.ndim == 1
         y = y.reshape(len(y), -1)
         if y.shape[1] != len(self.outputs):
             raise ValueError(f"Y has {y.shape[1]} columns for {len(self.outputs)} outputs")
@@ -239,6 +256,7 @@ class PredictiveSurrogate(RegressorMixin, BaseEstimator):
         """
         check_is_fitted(self, "models_")
         x = validate_data(self, X, dtype=np.float64, reset=False)
+        _check_features(x)
         y = np.asarray(Y, dtype=np.float64).reshape(len(x), -1)
         dist = self.predict_distribution(x)
         residual = np.log(y) - dist.log_location
@@ -247,9 +265,17 @@ class PredictiveSurrogate(RegressorMixin, BaseEstimator):
         return self
 
     def predict_distribution(self, X: ArrayLike) -> PredictiveDistribution:
-        """Predictive distribution of one passage at raw features ``X`` (n, 4)."""
+        """Predictive distribution of one passage at raw features ``X`` (n, 4).
+
+        Raises
+        ------
+        ValueError
+            If ``X`` has another number of columns than in :meth:`fit` or a value that is not
+            positive.
+        """
         check_is_fitted(self, "models_")
         x: FloatArray = validate_data(self, X, dtype=np.float64, reset=False)
+        _check_features(x)
         u = self.physics_.inputs(x)
         location, scale_a = [], []
         for model in self.models_:
@@ -262,8 +288,34 @@ class PredictiveSurrogate(RegressorMixin, BaseEstimator):
         return PredictiveDistribution(mu, sigma_a, sigma)
 
     def predict(self, X: ArrayLike) -> FloatArray:
-        """Expected responses ``(n, k)`` over irregularity samples at raw features ``X``."""
-        return self.predict_distribution(X).expected
+        """Expected responses ``(n, k)`` over irregularity samples at raw features ``X``.
+
+        ``(n,)`` after a fit on a 1-D ``Y``.
+        """
+        expected = self.predict_distribution(X).expected
+        return expected[:, 0] if self._one_d_target else expected
+
+    def __sklearn_tags__(self) -> Tags:
+        """Positive inputs and targets, one or more outputs."""
+        tags = super().__sklearn_tags__()
+        tags.input_tags.positive_only = True
+        tags.target_tags.positive_only = True
+        tags.target_tags.multi_output = True
+        return tags
+
+
+def _check_features(x: FloatArray) -> None:
+    """Raise ``ValueError`` unless ``x`` is ``(n, 4)`` physical features, all > 0."""
+    if x.shape[1] != len(PARAMETER_COLUMNS):
+        raise ValueError(
+            f"X has {x.shape[1]} feature(s); PredictiveSurrogate takes the "
+            f"{len(PARAMETER_COLUMNS)} features {', '.join(PARAMETER_COLUMNS)}"
+        )
+    if np.any(x <= 0.0):
+        raise ValueError(
+            "Negative values in data passed to PredictiveSurrogate (or zeros): "
+            f"{', '.join(PARAMETER_COLUMNS)} must all be > 0"
+        )
 
 
 def _power_design(uc: FloatArray) -> FloatArray:
@@ -279,6 +331,7 @@ def _default_physics() -> PhysicsScaling:
 
 __all__ = [
     "LOG_CHI2_OFFSET",
+    "MIN_SAMPLES",
     "OutputModel",
     "PredictiveDistribution",
     "PredictiveSurrogate",
