@@ -14,16 +14,7 @@ import sys
 from pathlib import Path
 from typing import Annotated, Any
 
-from pydantic import (
-    BaseModel,
-    ConfigDict,
-    Field,
-    SerializerFunctionWrapHandler,
-    ValidationError,
-    field_validator,
-    model_serializer,
-    model_validator,
-)
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from simcore.vocabulary import IrregularitySpectrum, SolverMethod, TrainModel
 
@@ -52,8 +43,10 @@ class BridgeConfig(_Frozen):
 
     #: Length of a single span; null when ``spans_m`` describes a continuous girder.
     span_m: float | None = Field(23.1, gt=0, le=MAX_SPAN_M)
-    #: Span lengths of a continuous girder (2 or 3 entries, each > 0 and <= 200 m).
-    spans_m: tuple[float, ...] | None = Field(None, min_length=1, max_length=MAX_SPANS)
+    #: Span lengths of a continuous girder (2 or 3 entries, each > 0 and <= 200 m); left out of
+    #: the dump when null, so a single span dumps (and hashes) as before.
+    spans_m: tuple[float, ...] | None = Field(None, min_length=1, max_length=MAX_SPANS,
+                                              exclude_if=lambda value: value is None)
     elastic_modulus_pa: float = Field(3.45e10, gt=1e9, le=1e12)
     poisson_ratio: float = Field(0.2, ge=0, lt=0.5)
     area_m2: float = Field(8.494, gt=0, le=100)
@@ -113,14 +106,6 @@ class BridgeConfig(_Frozen):
         if self.span_m is None and self.spans_m is None:
             raise ValueError("give span_m (one span) or spans_m (2 or 3 spans)")
         return self
-
-    @model_serializer(mode="wrap")
-    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
-        """The fields, without ``spans_m`` for a single span (today's dump of such a bridge)."""
-        data: dict[str, Any] = handler(self)
-        if self.spans_m is None:
-            data.pop("spans_m", None)
-        return data
 
     @property
     def span_lengths_m(self) -> tuple[float, ...]:

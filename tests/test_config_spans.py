@@ -51,3 +51,19 @@ def test_n_elements_counts_per_span():
     assert [s.x_m for s in model.supports] == [0.0, 20.0, 45.0, 65.0]
     assert [model.node_x_m[s.node] for s in model.supports] == [0.0, 20.0, 45.0, 65.0]
     assert [p.x_m for p in model.observation_points] == [10.0, 32.5, 55.0]
+
+
+def test_shipped_datasets_keep_their_config_hash():
+    # the base config of every shipped campaign resolves to the same dump and hash as when run
+    from pathlib import Path
+
+    from simcore.montecarlo.campaign import _canonical_hash
+
+    sidecars = sorted((Path(__file__).resolve().parents[1] / "models").glob(
+        "*/datasets/*-seed*.json"))
+    assert sidecars
+    for path in sidecars:
+        meta = json.loads(path.read_text())
+        resolved = PassageConfig.model_validate(meta["base_config"]).model_dump(mode="json")
+        assert resolved == meta["base_config"], path.name
+        assert _canonical_hash(resolved) == meta["config_hash"], path.name
