@@ -105,12 +105,14 @@ class PassageResult:
         the low-pass filter that defines it (docs/physics.md, "Mode cut-off"). With wheel
         loads (car31, sprung mass) ``wheel_lift_off`` flags a negative wheel load.
 
-        A continuous girder adds the maxima of every span, ``max_midspan_displacement_by_span_m``,
-        ``max_midspan_displacement_under_track_by_span_m``,
-        ``max_midspan_lateral_displacement_by_span_m`` and ``max_deck_acceleration_by_span_m_s2``
-        (lists, left to right), and the span that governs the displacement and the acceleration,
-        ``governing_span_displacement`` and ``governing_span_acceleration`` (1 for the
-        leftmost); the ``max_*`` indices above are the maxima over the spans.
+        A continuous girder adds the maxima at every span's mid-span k (1 for the leftmost),
+        ``max_midspan_displacement_span_<k>_m``,
+        ``max_midspan_displacement_under_track_span_<k>_m``,
+        ``max_midspan_lateral_displacement_span_<k>_m`` and
+        ``max_deck_acceleration_span_<k>_m_s2`` (scalars, so they become dataset columns), and
+        the span that governs the displacement and the acceleration,
+        ``governing_span_displacement`` and ``governing_span_acceleration``; the ``max_*``
+        indices above are the maxima over the spans.
         """
         out: dict[str, Any] = {
             "train_model": self.config.train.model,
@@ -144,11 +146,14 @@ class PassageResult:
         obs = self.observations
         if obs is None or len(obs.names) < 2:
             return {}
-        names = {"displacement_m": "max_midspan_displacement_by_span_m",
-                 "displacement_under_track_m": "max_midspan_displacement_under_track_by_span_m",
-                 "lateral_displacement_m": "max_midspan_lateral_displacement_by_span_m",
-                 "acceleration_m_s2": "max_deck_acceleration_by_span_m_s2"}
-        out: dict[str, Any] = {key: [float(v) for v in obs.maxima(q)] for q, key in names.items()}
+        keys = {"displacement_m": "max_midspan_displacement_span_{}_m",
+                "displacement_under_track_m": "max_midspan_displacement_under_track_span_{}_m",
+                "lateral_displacement_m": "max_midspan_lateral_displacement_span_{}_m",
+                "acceleration_m_s2": "max_deck_acceleration_span_{}_m_s2"}
+        out: dict[str, Any] = {
+            key.format(span): float(value)
+            for q, key in keys.items()
+            for span, value in zip(obs.spans, obs.maxima(q), strict=True)}
         governing = obs.governing()
         out["governing_span_displacement"] = obs.spans[governing["displacement_m"]]
         out["governing_span_acceleration"] = obs.spans[governing["acceleration_m_s2"]]

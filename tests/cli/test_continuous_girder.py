@@ -28,13 +28,16 @@ def test_passage_reports_every_span_and_the_governing_one(capsys, tmp_path):
     proc = run_main(capsys, "passage", write(tmp_path, cfg), "--save-histories", str(npz))
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
-    by_span = out["max_midspan_displacement_by_span_m"]
-    assert len(by_span) == 2 and min(by_span) > 1e-4
+    by_span = [out[f"max_midspan_displacement_span_{k}_m"] for k in (1, 2)]
+    assert "max_midspan_displacement_span_3_m" not in out and min(by_span) > 1e-4
     assert out["max_midspan_displacement_m"] == max(by_span), "the maximum over the spans"
     assert by_span[out["governing_span_displacement"] - 1] == max(by_span)
-    acc = out["max_deck_acceleration_by_span_m_s2"]
+    acc = [out[f"max_deck_acceleration_span_{k}_m_s2"] for k in (1, 2)]
     assert out["max_deck_acceleration_m_s2"] == max(acc)
     assert acc[out["governing_span_acceleration"] - 1] == max(acc)
+    for quantity in ("displacement_under_track", "lateral_displacement"):
+        assert out[f"max_midspan_{quantity}_m"] == max(
+            out[f"max_midspan_{quantity}_span_{k}_m"] for k in (1, 2))
     with np.load(npz) as data:
         assert data["observation_displacement_m"].shape == (data["time_s"].size, 2)
         np.testing.assert_array_equal(

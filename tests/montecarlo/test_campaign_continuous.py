@@ -14,3 +14,6 @@ def test_campaign_on_a_two_span_girder(tmp_path, cheap_base) -> None:
     assert data.meta["base_config"]["bridge"]["spans_m"] == [20.0, 26.0]
     assert np.all(data.data["max_midspan_displacement_m"] > 1e-4)
     assert set(np.unique(data.data["governing_span_displacement"])) <= {1.0, 2.0}
+    per_span = np.maximum(data.data["max_midspan_displacement_span_1_m"],
+                          data.data["max_midspan_displacement_span_2_m"])
+    np.testing.assert_array_equal(per_span, data.data["max_midspan_displacement_m"])
