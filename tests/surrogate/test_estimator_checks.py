@@ -7,13 +7,11 @@ defaults are pinned elsewhere (test_trainers.py, test_predictive.py, test_shippe
 """
 
 import pickle
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 from sklearn.base import BaseEstimator, clone
-from sklearn.exceptions import ConvergenceWarning
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from simcore.montecarlo.dataset import read_dataset
@@ -81,12 +79,14 @@ def expected_failed_checks(estimator: BaseEstimator) -> dict[str, str]:
 
 
 @parametrize_with_checks(
+    # check_regressors_train wants R^2 > 0.5 on its 200 x 10 data: these reach 0.80-0.82
+    # (the GP 0.998); 2 hidden neurons and 15 epochs would not
     [
-        BayesianRegularizationRegressor(hidden=3, max_epochs=30, random_state=0),
-        LevenbergMarquardtRegressor(hidden=3, max_epochs=30, random_state=0),
-        MLPSurrogateRegressor(hidden=3, max_iter=50, random_state=0),
-        GaussianProcessSurrogateRegressor(n_restarts_optimizer=0, max_iter=2, random_state=0),
-        MultiOutputSurrogate(BayesianRegularizationRegressor(hidden=3, max_epochs=30,
+        BayesianRegularizationRegressor(hidden=3, max_epochs=15, random_state=0),
+        LevenbergMarquardtRegressor(hidden=3, max_epochs=15, random_state=0),
+        MLPSurrogateRegressor(hidden=3, max_iter=20, random_state=0),
+        GaussianProcessSurrogateRegressor(n_restarts_optimizer=0, max_iter=1, random_state=0),
+        MultiOutputSurrogate(BayesianRegularizationRegressor(hidden=3, max_epochs=15,
                                                              random_state=0)),
         PredictiveSurrogate(outputs=OUTPUTS[:1], hidden=2, index_hidden=1, variance_hidden=1,
                             max_epochs=5, random_state=0),
@@ -197,10 +197,8 @@ def test_multi_output_surrogate_one_dimensional_target() -> None:
     x = rng.uniform(-1.0, 1.0, size=(60, 2))
     y = np.sin(2.0 * x[:, 0]) + x[:, 1]
     template = BayesianRegularizationRegressor(hidden=3, max_epochs=30, random_state=4)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        one_d = MultiOutputSurrogate(template).fit(x, y)
-        two_d = MultiOutputSurrogate(template).fit(x, y[:, None])
+    one_d = MultiOutputSurrogate(template).fit(x, y)
+    two_d = MultiOutputSurrogate(template).fit(x, y[:, None])
     assert one_d.n_outputs_ == two_d.n_outputs_ == 1
     assert one_d.predict(x).shape == (60,) and two_d.predict(x).shape == (60, 1)
     single = clone(template).fit(x, y).predict(x)
