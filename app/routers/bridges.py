@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from typing import Annotated
 
+import orjson
 from fastapi import APIRouter, Path, Query, Response
-from fastapi.responses import JSONResponse
 
 from app.deps import AdminDep, ReadScope, RuntimeDep, SessionDep
 from app.schemas.bridges import BRIDGE_ID_PATTERN, BridgeCreate, BridgeOut, BridgeUpdate
@@ -49,8 +49,9 @@ def get_summary(
     measured response. Whole days and hours come from the rollups and include archived
     passages; a partial hour at either end (since or until not on the hour) counts the
     stored passages only."""
-    return JSONResponse(  # type: ignore[return-value]
-        passages.summary(rt, session, bridge_id, since, until, bucket))
+    body = passages.summary(rt, session, bridge_id, since, until, bucket)
+    return Response(  # type: ignore[return-value]
+        orjson.dumps(body, option=orjson.OPT_UTC_Z), media_type="application/json")
 
 
 @router.post("", status_code=201, responses={**error_responses(409, 413, 503), 201: {

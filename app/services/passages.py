@@ -29,7 +29,7 @@ from app.schemas.passages import (
     decode_cursor,
     encode_cursor,
 )
-from app.schemas.summary import BridgeSummary, Bucket
+from app.schemas.summary import P95_METHOD, Bucket
 from app.surrogate import Surrogate
 from app.vocab import KNOWN_OUTPUTS, OUTPUT_NAMES, OutputName, Verdict
 from app.writer import DuplicatePassage
@@ -344,8 +344,10 @@ def _bucket_end(start: datetime, bucket: Bucket) -> datetime:
 def summary(rt: Runtime, session: Session, bridge_id: str, since: datetime | None,
             until: datetime | None, bucket: Bucket = "day") -> dict[str, Any]:
     """Counts, verdicts, and maximum and 95th percentile of each criterion's utilisation
-    and each measured response, per UTC bucket of a bridge's passages (whole hours from the
-    hourly rollup, archived passages included; partial hours from the stored passages).
+    and each measured response, per UTC bucket of a bridge's passages (whole days and hours
+    from the rollups, archived passages included; partial hours from the stored passages):
+    an app.schemas.summary.BridgeSummary as plain values, datetimes aware in UTC (built here, not
+    validated: some 40 ms for a year by day).
 
     Default window: the last 7 days (hour), 365 days (day) or 3653 days (month) up to now.
 
@@ -377,6 +379,5 @@ def summary(rt: Runtime, session: Session, bridge_id: str, since: datetime | Non
                     stats[kind][output] = {"n": n, "max": top, "p95": p95}
         buckets.append({"start": b.start, "end": _bucket_end(b.start, bucket),
                         "passages": b.passages, "verdicts": b.verdicts, **stats})
-    return BridgeSummary.model_validate(
-        {"bridge_id": bridge_id, "bucket": bucket, "since": since, "until": until,
-         "buckets": buckets}).model_dump(mode="json")
+    return {"bridge_id": bridge_id, "bucket": bucket, "since": since, "until": until,
+            "p95_method": P95_METHOD, "buckets": buckets}

@@ -26,6 +26,7 @@ from app.archive import Archive
 from app.db import make_engine
 from app.main import create_app
 from app.orm import passages_table
+from app.schemas.summary import BridgeSummary
 from app.settings import Settings
 from tests.app.problems import error_of
 
@@ -129,6 +130,8 @@ def _check(client: TestClient, items: list[dict[str, Any]], bucket: str, since: 
                       params={"bucket": bucket, "since": _iso(since), "until": _iso(until)})
     assert resp.status_code == 200, resp.text
     got = resp.json()
+    # the answer is built without pydantic: it must be what the documented model gives
+    assert BridgeSummary.model_validate(got).model_dump(mode="json") == got
     assert got["since"] == _iso(since) and got["until"] == _iso(until)
     expected = _expected(items, bucket, since, until)
     assert [b["start"] for b in got["buckets"]] == sorted(expected), (bucket, since)
