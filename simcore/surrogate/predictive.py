@@ -207,10 +207,7 @@ class PredictiveSurrogate(RegressorMixin, BaseEstimator):
         _check_features(x)
         self._one_d_target = y.ndim == 1
         y = y.reshape(len(y), -1)
-        if y.shape[1] != len(self.outputs):
-            raise ValueError(f"Y has {y.shape[1]} columns for {len(self.outputs)} outputs")
-        if np.any(y <= 0):
-            raise ValueError("every target must be positive (the surrogate is lognormal)")
+        _check_targets(y, len(self.outputs))
         self.physics_ = self.physics or _default_physics()
         u = self.physics_.inputs(x)
         seed = self.random_state
@@ -253,11 +250,20 @@ class PredictiveSurrogate(RegressorMixin, BaseEstimator):
 
         :math:`\\sigma_e^2 = \\max(0, \\overline{r^2} - \\overline{\\sigma_a^2})` per output, with
         :math:`r` the held-out log residual of :math:`\\mu`.
+
+        Raises
+        ------
+        ValueError
+            For inputs as :meth:`predict_distribution` rejects them, a target that is not
+            positive, or ``Y`` of another width than ``outputs``.
         """
         check_is_fitted(self, "models_")
-        x = validate_data(self, X, dtype=np.float64, reset=False)
+        x, y = validate_data(
+            self, X, Y, dtype=np.float64, multi_output=True, y_numeric=True, reset=False
+        )
         _check_features(x)
-        y = np.asarray(Y, dtype=np.float64).reshape(len(x), -1)
+        y = y.reshape(len(y), -1)
+        _check_targets(y, len(self.outputs))
         dist = self.predict_distribution(x)
         residual = np.log(y) - dist.log_location
         excess = np.mean(residual**2, axis=0) - np.mean(dist.log_scale_passage**2, axis=0)
@@ -302,6 +308,14 @@ class PredictiveSurrogate(RegressorMixin, BaseEstimator):
         tags.target_tags.positive_only = True
         tags.target_tags.multi_output = True
         return tags
+
+
+def _check_targets(y: FloatArray, n_outputs: int) -> None:
+    """Raise ``ValueError`` unless ``y`` is ``(n, n_outputs)`` positive targets."""
+    if y.shape[1] != n_outputs:
+        raise ValueError(f"Y has {y.shape[1]} columns for {n_outputs} outputs")
+    if np.any(y <= 0):
+        raise ValueError("every target must be positive (the surrogate is lognormal)")
 
 
 def _check_features(x: FloatArray) -> None:

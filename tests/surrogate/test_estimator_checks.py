@@ -190,6 +190,10 @@ def test_predictive_surrogate_rejects_invalid_inputs(passages, fitted) -> None:
         fitted.predict(x[:, :3])
     with pytest.raises(ValueError, match="columns"):
         small_surrogate().fit(x, y[:, :1])
+    with pytest.raises(ValueError, match="columns"):
+        clone(fitted).fit(x, y).calibrate(x, y[:, :1])
+    with pytest.raises(ValueError, match="positive"):
+        clone(fitted).fit(x, y).calibrate(x, -y)
 
 
 def test_multi_output_surrogate_one_dimensional_target() -> None:
