@@ -35,7 +35,17 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from sqlalchemy import Connection, Select, Table, bindparam, delete, insert, select, update
+from sqlalchemy import (
+    Connection,
+    Select,
+    Table,
+    bindparam,
+    delete,
+    func,
+    insert,
+    select,
+    update,
+)
 from sqlalchemy.dialects import postgresql
 from sqlalchemy.orm import Session
 
@@ -300,15 +310,18 @@ class Level:
         self.key = table.c[key]
         c = table.c
         self.insert = insert(table)
-        self.lock_one = select(table).where(
-            c.bridge_id == bindparam("b"), self.key == bindparam("h")).with_for_update()
-        self.lock_some = select(table).where(
-            c.bridge_id == bindparam("b"), self.key.in_(bindparam("hs", expanding=True))
-        ).order_by(self.key).with_for_update()
-        self.insert_empty = postgresql.insert(table).on_conflict_do_nothing(
-            index_elements=["bridge_id", key])
-        self.update = update(table).where(c.bridge_id == bindparam("b_bridge"),
-                                          self.key == bindparam("b_hour"))
+        # PostgreSQL: a row inserted, or (its key taken) locked and its counts added and
+        # maxima kept in SQL (GREATEST ignores NULL); either way its stored histograms and
+        # new passage count returned, so the rows that existed are known
+        upsert = postgresql.insert(table)
+        self.upsert = upsert.on_conflict_do_update(
+            index_elements=["bridge_id", key],
+            set_={**{n: c[n] + upsert.excluded[n] for n in _COUNTED},
+                  **{m: func.greatest(c[m], upsert.excluded[m]) for m in _MAXIMA}},
+        ).returning(c.bridge_id, self.key, c.passages, c.histograms, sort_by_parameter_order=True)
+        self.update_histograms = update(table).where(
+            c.bridge_id == bindparam("b_bridge"), self.key == bindparam("b_key")
+        ).values(histograms=bindparam("b_histograms"))
         # The same on SQLite through the driver (the key as stored: µs since 1970);
         # SQLAlchemy's execution costs some 0.2 ms a statement here, the driver's 0.02 ms.
         self.sqlite_select = (f"SELECT {', '.join(_VALUES)} FROM {table.name} "
@@ -398,12 +411,13 @@ def add(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None:
     """Merge passage rows (as inserted: app.passage_codec.encode) into the rollups of their
     hours and days, in the caller's transaction, after the rows were inserted.
 
-    Safe with several processes writing: on PostgreSQL a missing row is inserted empty
-    (``ON CONFLICT DO NOTHING``: never a unique violation), then the rows are locked
-    (``SELECT ... FOR UPDATE``) and updated, all in key order (hours, then days), so two
-    writers cannot deadlock. SQLite has one writer at a time and the caller's insert holds
-    its write lock; there the statements go to the driver on the caller's connection
-    (SQLAlchemy's events do not see them).
+    Safe with several processes writing: on PostgreSQL each level's rows are upserted in
+    key order by one statement (``ON CONFLICT DO UPDATE``: never a unique violation; an
+    existing row is locked, its counts added and maxima kept in SQL, its histograms
+    returned), hours before days, so two writers cannot deadlock; the histograms of the rows
+    that existed are then merged in Python and updated. SQLite has one writer at a time and
+    the caller's insert holds its write lock; there the statements go to the driver on the
+    caller's connection (SQLAlchemy's events do not see them).
     """
     new = hours(rows)
     for level, parts in ((HOURLY, new), (DAILY, coarsen(new, DAY_US))):
@@ -414,20 +428,17 @@ def add(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None:
 
 
 def _add_postgresql(conn: Connection, level: Level, new: Sequence[Rollup]) -> None:
-    """:func:`add` of one level on PostgreSQL."""
-    conn.execute(level.insert_empty, [
-        {"bridge_id": h.bridge_id, level.key.name: _when(h.start_us), **_ZERO,
-         "histograms": pack({})} for h in new])
-    stored: dict[tuple[str, datetime], Any] = {}
-    for bridge_id in sorted({h.bridge_id for h in new}):
-        times = [_when(h.start_us) for h in new if h.bridge_id == bridge_id]
-        stmt, params = (level.lock_one, {"b": bridge_id, "h": times[0]}) if len(times) == 1 \
-            else (level.lock_some, {"b": bridge_id, "hs": times})
-        for row in conn.execute(stmt, params):
-            stored[(row[0], row[1])] = row
-    conn.execute(level.update, [
-        {"b_bridge": h.bridge_id, "b_hour": _when(h.start_us),
-         **_merged(stored[(h.bridge_id, _when(h.start_us))]._mapping, h)} for h in new])
+    """:func:`add` of one level on PostgreSQL: one upsert of every row (in key order), then
+    one update of the merged histograms of the rows that existed."""
+    returned = conn.execute(level.upsert, [
+        {"bridge_id": h.bridge_id, level.key.name: _when(h.start_us), **h.columns,
+         "histograms": pack(h.counts)} for h in new]).all()
+    merged = [{"b_bridge": h.bridge_id, "b_key": _when(h.start_us),
+               "b_histograms": add_counts(row.histograms, h.counts)}
+              for h, row in zip(new, returned, strict=True)
+              if row.passages != h.columns["passages"]]  # it existed: its old histograms
+    if merged:
+        conn.execute(level.update_histograms, merged)
 
 
 def _add_sqlite(db: Any, level: Level, new: Sequence[Rollup]) -> None:
