@@ -895,17 +895,19 @@ def _load() -> str:
 
 
 def run_backend(backend: str, url: str, db_path: Path | None, sets: list[list[Any]],
-                args: argparse.Namespace, models: Path, work: Path, rows: int) -> dict[str, Any]:
+                args: argparse.Namespace, models: Path, work: Path, rows: int,
+                sidecar: Path | None) -> dict[str, Any]:
+    """Load (or reuse, when ``sidecar`` records an earlier load of the same database) and
+    measure one backend; ``db_path`` is the SQLite file (None on PostgreSQL)."""
     from sqlalchemy import create_engine, text
 
     revision = _revision()
 
     synth = Synthesis(sets, rows, args.per_day)
     synth.check()
-    sidecar = db_path.with_suffix(".load.json") if db_path is not None else None
-    if sidecar is not None and sidecar.exists():  # --sqlite-db of an earlier run
+    if sidecar is not None and sidecar.exists():  # --sqlite-db or --pg-dir of an earlier run
         load = json.loads(sidecar.read_text())
-        print(f"[{backend}] reusing {db_path} (loaded earlier)", flush=True)
+        print(f"[{backend}] reusing {url} (loaded earlier)", flush=True)
     else:
         initialise(url, models, work, synth.bridges)
         store_contexts(url, synth.contexts)
@@ -997,6 +999,9 @@ def main() -> int:
     parser.add_argument("--sqlite-db", type=Path, default=None,
                         help="SQLite file to load into, or to reuse if an earlier run with "
                         "the same sizes loaded it (kept)")
+    parser.add_argument("--pg-dir", type=Path, default=None,
+                        help="PostgreSQL data directory to load into, or to reuse if an "
+                        "earlier run with the same --pg-rows loaded it (kept)")
     parser.add_argument("--write", action="store_true", help="update docs/benchmarks.md")
     args = parser.parse_args()
     if args.workdir is not None:
@@ -1015,7 +1020,8 @@ def main() -> int:
         if args.backend in ("sqlite", "both"):
             db = args.sqlite_db or work / "store.db"
             res = run_backend("SQLite", f"sqlite:///{db}", db, sets, args, models, work,
-                              args.sqlite_rows)
+                              args.sqlite_rows,
+                              db.with_suffix(".load.json") if args.sqlite_db else None)
             sections.append(("SQLite", report("SQLite", res, command)))
             print(sections[-1][1], flush=True)
             if args.write:
@@ -1023,9 +1029,13 @@ def main() -> int:
             if not args.keep and args.sqlite_db is None:
                 db.unlink()
         if args.backend in ("postgresql", "both"):
-            pg = Postgres(work / "pg")
-            res = run_backend("PostgreSQL", pg.database(), None, sets, args, models, work,
-                              args.pg_rows)
+            pg = Postgres(args.pg_dir or work / "pg")
+            name = f"bench_store_{args.pg_rows}"
+            sidecar = args.pg_dir / f"{name}.load.json" if args.pg_dir else None
+            if sidecar is None or not sidecar.exists():
+                pg.create(name)
+            res = run_backend("PostgreSQL", pg.url(name), None, sets, args, models, work,
+                              args.pg_rows, sidecar)
             sections.append(("PostgreSQL", report("PostgreSQL", res, command)))
             print(sections[-1][1], flush=True)
             if args.write:

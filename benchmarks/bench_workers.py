@@ -46,6 +46,14 @@ class Postgres:
     def url(self, name: str) -> str:
         return f"postgresql+psycopg://{self.prefix}/{name}?{self.query}"
 
+    def create(self, name: str) -> None:
+        """(Re)create the empty database ``name``."""
+        from sqlalchemy import text
+
+        with self.admin.connect() as conn:
+            conn.execute(text(f"DROP DATABASE IF EXISTS {name} WITH (FORCE)"))
+            conn.execute(text(f"CREATE DATABASE {name}"))
+
     def database(self) -> str:
         from sqlalchemy import text
 
