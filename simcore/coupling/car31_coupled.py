@@ -39,7 +39,7 @@ from simcore.coupling.bridge_response import (
     observation_displacement,
     rail_motion,
 )
-from simcore.coupling.car31_output import build_result
+from simcore.coupling.car31_output import car31_info, complete_result
 from simcore.coupling.car31_system import (
     CarResponse,
     RailInputs,
@@ -50,11 +50,14 @@ from simcore.coupling.car31_system import (
     irregularity_inputs,
     prepare_passage,
 )
+from simcore.coupling.common import bridge_result
 from simcore.newmark import NewmarkResult, NewmarkStepper
 from simcore.result import PassageResult
+from simcore.vehicle.car31 import INDEPENDENT
 from simcore.vehicle.train import WHEELSETS_PER_CAR, Train31
 
 N_IN = 2 * WHEELSETS_PER_CAR  #: inputs per car
+N_DOFS = len(INDEPENDENT)  #: independent DOFs per car (23)
 
 
 def solve_car31_coupled(config: PassageConfig, *, bridge: BridgeModel | None = None
@@ -69,7 +72,7 @@ def solve_car31_coupled(config: PassageConfig, *, bridge: BridgeModel | None = N
     e, h = config.bridge.track_eccentricity_m, config.bridge.rail_height_above_shear_centre_m
     irr = irregularity_inputs(config, layout, track)
     rows = _rows(paths, e, h)
-    nb, nc, nx = basis.size, train.n_cars, 23
+    nb, nc, nx = basis.size, train.n_cars, N_DOFS
     size = nb + nc * nx
     first = int(layout.car_start_step.min())
     n_total = layout.n_steps - first
@@ -88,11 +91,15 @@ def solve_car31_coupled(config: PassageConfig, *, bridge: BridgeModel | None = N
                              sc.newmark_gamma, "coupled-step-loop")
     vehicle = _vehicle(train, layout, irr, paths, response, (u, ud, ua), first, nb, v, e, h)
     forces = global_forces(vehicle, layout, p0)
-    return build_result(
-        config, basis, response, layout, train, vehicle, forces, track, converged=True,
-        iterations=1, residuals=(), runs=(observation_displacement(basis, response),),
+    result = bridge_result(
+        config, basis, response, layout.time_s, converged=True, iterations=1,
         wall_time_s=time.perf_counter() - start,
-        solver_info={"method": "coupled", "system_size": size})
+        iteration_histories=(observation_displacement(basis, response),),
+        wheel_forces_n=np.where(paths.on, forces.p_left + forces.p_right, 0.0),
+        solver_info={**car31_info(config, basis, train), "method": "coupled",
+                     "system_size": size})
+    complete_result(result, config, basis, layout, train, vehicle, forces, track)
+    return result
 
 
 def _rows(paths: WheelPaths, e: float, h: float) -> dict[str, np.ndarray]:
@@ -116,7 +123,7 @@ def _system(basis: BridgeBasis, bridge_matrices: tuple[np.ndarray, ...], train: 
             points: list[np.ndarray], wheel_of: np.ndarray, p0: np.ndarray, n: int, v: float
             ) -> tuple[np.ndarray, ...]:
     """Coupled (M, C, K, f) at global step ``n``; ``bridge_matrices`` of the basis."""
-    nb, nx = basis.size, 23
+    nb, nx = basis.size, N_DOFS
     size = nb + train.n_cars * nx
     m = np.zeros((size, size))
     c = np.zeros((size, size))
@@ -174,7 +181,7 @@ def _vehicle(train: Train31, layout: TimeLayout, irr: RailInputs, paths: WheelPa
     rail = rail_motion(paths, response, v, eccentricity_m=e, rail_height_m=h, at_points=True)
     moved = bridge_inputs(rail, paths, layout, train.n_cars)
     w0 = layout.window_start
-    n, nx = layout.n_local, 23
+    n, nx = layout.n_local, N_DOFS
     parts = [np.zeros((n, train.n_cars, WHEELSETS_PER_CAR)) for _ in range(5)]
     for kc, car in enumerate(train.cars):
         inputs = []

@@ -1,4 +1,4 @@
-r"""Bridge loads and passage indices of the car31 train (paper eq. 7, DESIGN.md section 4).
+r"""Passage indices and result parts of the car31 train (DESIGN.md section 4).
 
 Indices, maxima over the wheels while they are on the bridge:
 
@@ -22,28 +22,13 @@ import numpy as np
 
 from simcore.bridge import BridgeModel
 from simcore.config import PassageConfig
-from simcore.coupling.bridge_response import BridgeBasis, WheelPaths, generalized_force, lowpass
+from simcore.coupling.bridge_response import BridgeBasis, lowpass
 from simcore.coupling.car31_system import CarResponse, TimeLayout, WheelForces
-from simcore.coupling.common import bridge_result
 from simcore.irregularity import TrackIrregularity
-from simcore.newmark import NewmarkResult
 from simcore.result import PassageResult
 from simcore.vehicle.train import WHEELSETS_PER_CAR, Train31
 
 logger = logging.getLogger(__name__)
-
-
-def bridge_force(basis: BridgeBasis, paths: WheelPaths, forces: WheelForces,
-                 geometry: tuple[float, float, float]) -> np.ndarray:
-    """Generalised bridge force of the wheel forces (eq. 7), ``(n_steps, n_basis)``.
-
-    ``geometry`` is (track eccentricity e, half gauge b0, rail height h) [m]: the vertical loads
-    act at :math:`e \\mp b_0`, the lateral ones at height :math:`h` above the shear centre.
-    """
-    e, b0, h = geometry
-    return generalized_force(
-        basis, paths, forces.p_left + forces.p_right, forces.h_left + forces.h_right,
-        b0 * (forces.p_right - forces.p_left), eccentricity_m=e, rail_height_m=h)
 
 
 def _wheel_indices(p: tuple[np.ndarray, np.ndarray], h: tuple[np.ndarray, np.ndarray],
@@ -98,24 +83,21 @@ def vehicle_indices(vehicle: CarResponse, p0: np.ndarray, layout: TimeLayout,
                                           for pk in raw_p))}
 
 
-def build_result(
-    config: PassageConfig, basis: BridgeBasis, response: NewmarkResult, layout: TimeLayout,
-    train: Train31, vehicle: CarResponse, forces: WheelForces, track: TrackIrregularity, *,
-    converged: bool, iterations: int, residuals: tuple[float, ...],
-    runs: tuple[np.ndarray, ...], wall_time_s: float, solver_info: dict[str, object],
-) -> PassageResult:
-    """The :class:`PassageResult` of a car31 passage."""
-    on = basis.bridge.on_bridge(layout.x_m)
-    info = {"model": "car31", "n_cars": train.n_cars, "wheelsets": WHEELSETS_PER_CAR
+def car31_info(config: PassageConfig, basis: BridgeBasis, train: Train31) -> dict[str, object]:
+    """Model metadata of a car31 passage for ``PassageResult.solver_info``."""
+    return {"model": "car31", "n_cars": train.n_cars, "wheelsets": WHEELSETS_PER_CAR
             * train.n_cars, "approach_length_m": config.train.approach_length_m,
             "carbody_acceleration_band_hz": [0.0, basis.band_hz],
             "carbody_acceleration_filter_cutoff_hz": basis.cutoff_hz,
             "wheel_force_band_hz": [0.0, config.solver.wheel_force_cutoff_hz],
-            "creep_formulation": "paper eq. 5 (no sway-yaw coupling)", **solver_info}
-    result = bridge_result(
-        config, basis, response, layout.time_s, converged=converged, iterations=iterations,
-        wall_time_s=wall_time_s, residuals=residuals, iteration_histories=runs,
-        wheel_forces_n=np.where(on, forces.p_left + forces.p_right, 0.0), solver_info=info)
+            "creep_formulation": "paper eq. 5 (no sway-yaw coupling)"}
+
+
+def complete_result(result: PassageResult, config: PassageConfig, basis: BridgeBasis,
+                    layout: TimeLayout, train: Train31, vehicle: CarResponse,
+                    forces: WheelForces, track: TrackIrregularity) -> None:
+    """Add the car31 indices, irregularity statistics and wheel-force and car-body histories
+    to the bridge ``result`` of a car31 passage."""
     indices = vehicle_indices(vehicle, train.static_wheel_loads_n, layout, basis.bridge,
                               basis.cutoff_hz,
                               config.solver.wheel_force_cutoff_hz)
@@ -133,5 +115,3 @@ def build_result(
         "wheel_load_left_n": forces.p_left, "wheel_load_right_n": forces.p_right,
         "wheel_lateral_left_n": forces.h_left, "wheel_lateral_right_n": forces.h_right,
         "carbody_floor_acceleration_m_s2": vehicle.floor})
-    result.wall_time_s = wall_time_s
-    return result

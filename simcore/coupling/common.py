@@ -1,5 +1,4 @@
-"""Pieces every passage solver shares: the time grid, the convergence measure of the staggered
-iteration and the :class:`PassageResult` builder."""
+"""Pieces every passage solver shares: the time grid and the :class:`PassageResult` builder."""
 
 from __future__ import annotations
 
@@ -21,81 +20,6 @@ def passage_time_s(
     """
     duration = (length_m + train_length_m) / speed_m_s + tail_s
     return np.arange(int(np.ceil(duration / dt)) + 1) * dt
-
-
-#: Floor of the dynamic force scale in :func:`dynamic_force_change`, as a fraction of the static
-#: load: a channel whose dynamic part stays below it (137 N on a 137 kN axle) is near-static and
-#: converged once it changes by less than ``tolerance`` times the floor (1.4 N at 1 %).
-DYNAMIC_FORCE_FLOOR = 1.0e-3
-
-
-def dynamic_force_change(
-    new: np.ndarray, old: np.ndarray, static: np.ndarray | float, on: np.ndarray,
-    floor: np.ndarray | float,
-) -> float:
-    r"""Convergence measure of the staggered iteration: the largest relative change of the
-    dynamic part of any force channel.
-
-    .. math::
-
-        r = \max_c \frac{\max_t |F^{(i)}_c - F^{(i-1)}_c|}
-                         {\max(\max_t |F^{(i)}_c - F^{static}_c|,\ F^{floor}_c)}
-
-    with maxima over the times ``on`` (channel on the bridge). Scaling by the dynamic part
-    rather than the total force makes the tolerance a relative accuracy of the dynamic forces;
-    scaled by the total (mostly static weight), a 1 % tolerance stopped the VBI-2D sprung mass
-    after one bridge run. The floor keeps a channel whose dynamic part is nearly
-    zero (smooth track, crawling speed, a load zero by symmetry) from dividing by zero.
-
-    Parameters
-    ----------
-    new, old : (n_channels, n_steps, n_wheels) or (n_steps, n_wheels) arrays
-        Forces of this and the previous iteration [N or N m].
-    static : float or array broadcasting against ``new``
-        Static value of every channel [N or N m].
-    on : (n_steps, n_wheels) bool array
-        Where each wheel is on the bridge.
-    floor : float or array broadcasting against the per-channel maxima ``new.max(axis=-2)``
-        Absolute floor of the dynamic scale [N or N m].
-
-    Returns
-    -------
-    float
-        :math:`r` [-]; 0 when no wheel is on the bridge.
-    """
-    if not on.any():
-        return 0.0
-    wheel, step = np.nonzero(on.T)
-    return dynamic_force_change_at_points(
-        new[..., step, wheel], old[..., step, wheel],
-        np.broadcast_to(static, new.shape)[..., step, wheel], wheel,
-        np.broadcast_to(floor, new.shape[:-2] + on.shape[-1:])[..., wheel])
-
-
-def dynamic_force_change_at_points(
-    new: np.ndarray, old: np.ndarray, static: np.ndarray, wheel: np.ndarray, floor: np.ndarray,
-) -> float:
-    """:func:`dynamic_force_change` from the values at the on-bridge points only.
-
-    Parameters
-    ----------
-    new, old, static, floor : (..., n_points) arrays
-        Forces of this and the previous iteration, their static values and floors at every
-        point where a wheel is on the bridge [N or N m].
-    wheel : (n_points,) int array
-        The wheel of every point; the maxima run over each wheel's points.
-    """
-    if wheel.size == 0:
-        return 0.0
-    order = np.argsort(wheel, kind="stable")
-    first = np.flatnonzero(np.diff(wheel[order], prepend=-1))
-
-    def peak(a: np.ndarray) -> np.ndarray:
-        return np.maximum.reduceat(np.abs(a[..., order]), first, axis=-1)
-
-    change = peak(new - old)
-    dynamic = peak(new - static)
-    return float(np.max(change / np.maximum(dynamic, floor[..., order][..., first])))
 
 
 def default_tail_s(basis: BridgeBasis) -> float:

@@ -1,9 +1,9 @@
 r"""Sprung mass crossing the bridge (``train.model = "sprung_mass"``), two ways.
 
-*Iterative* (paper 2.4): the vehicle runs on the rigid rail, the bridge is solved under the
-resulting contact force, the vehicle again on the moved bridge, until the contact force changes
-by less than ``solver.tolerance`` times its dynamic part :math:`\max_t |P - m g|` while on the
-bridge (:func:`simcore.coupling.common.dynamic_force_change`).
+*Iterative* (paper 2.4): :class:`SprungMassVehicle` in the staggered coupling of
+:mod:`simcore.coupling.staggered` (vehicle on the rigid rail, bridge under the contact force,
+vehicle on the moved bridge, ... until the contact force changes by less than
+``solver.tolerance`` times its dynamic part :math:`\max_t |P - m g|` while on the bridge).
 
 *Coupled*: one Newmark system for the generalised bridge coordinates :math:`q` and the mass
 displacement :math:`z`, with the contact-point shape :math:`\phi = \phi_w + e \phi_\theta`
@@ -23,8 +23,8 @@ the iteration tolerance.
 
 from __future__ import annotations
 
-import logging
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -32,37 +32,84 @@ from simcore.bridge import BridgeModel
 from simcore.config import PassageConfig
 from simcore.coupling.bridge_response import (
     BridgeBasis,
+    RailMotion,
     WheelPaths,
-    generalized_force,
-    integrate_bridge,
-    observation_displacement,
-    rail_motion,
     select_basis,
     wheel_paths,
 )
-from simcore.coupling.common import (
-    DYNAMIC_FORCE_FLOOR,
-    bridge_result,
-    default_tail_s,
-    dynamic_force_change,
-    passage_time_s,
-)
-from simcore.errors import ConvergenceError
+from simcore.coupling.common import bridge_result, default_tail_s, passage_time_s
+from simcore.coupling.staggered import solve_staggered
+from simcore.coupling.vehicle import ContactLoads
 from simcore.newmark import NewmarkResult, NewmarkStepper, newmark_modal
 from simcore.result import PassageResult
 from simcore.sprung_mass import SprungMass
 
-logger = logging.getLogger(__name__)
+
+@dataclass(frozen=True)
+class SprungMassVehicle:
+    """The sprung mass as a :class:`~simcore.coupling.vehicle.RailVehicle`: one contact
+    entering the bridge at ``t = 0`` on a smooth rail.
+
+    The state is the contact force on the grid, ``(n_steps, 1)`` [N]; on the rigid bridge it is
+    the weight m g.
+    """
+
+    config: PassageConfig
+    mass: SprungMass
+    time_s: np.ndarray  #: (n_steps,) [s]
+    paths: WheelPaths
+    name: str = field(default="sprung_mass", init=False)
+    interacts: bool = field(default=True, init=False)
+
+    @classmethod
+    def build(cls, config: PassageConfig, basis: BridgeBasis) -> SprungMassVehicle:
+        """Time grid (until one first-vertical period after the mass left) and contact path."""
+        t = passage_time_s(basis.bridge.length_m, config.speed_m_s, 0.0, config.solver.dt_s,
+                           tail_s=default_tail_s(basis))
+        paths = wheel_paths(basis, config.speed_m_s * t[:, None])
+        return cls(config, SprungMass.from_config(config.train), t, paths)
+
+    @property
+    def static_loads_n(self) -> np.ndarray:
+        """The weight m g [N], ``(1,)``."""
+        return np.array([self.mass.weight_n])
+
+    @property
+    def half_gauge_m(self) -> float:
+        """Half the track gauge [m] (the lever of the torsional residual's floor)."""
+        return 0.5 * self.config.train.track_gauge_m
+
+    @property
+    def solver_info(self) -> dict[str, object]:
+        """No model metadata."""
+        return {}
+
+    def rigid_state(self) -> np.ndarray:
+        """Contact force on the rigid, smooth rail: the weight [N]."""
+        return np.full(self.paths.on.shape, self.mass.weight_n)
+
+    def moved_state(self, rigid: np.ndarray, rail: RailMotion) -> np.ndarray:
+        """Contact force with the mass driven by the rail motion from rest (``rigid`` is the
+        static weight, which :meth:`SprungMass.contact_force_n` includes)."""
+        sol, m = self.config.solver, self.mass
+        r, r_d = self.paths.grid(rail.vertical_m), self.paths.grid(rail.vertical_velocity_m_s)
+        car = newmark_modal(np.array([m.omega_rad_s]), np.array([m.damping_ratio]),
+                            m.base_excitation(r, r_d), sol.dt_s, beta=sol.newmark_beta,
+                            gamma=sol.newmark_gamma)
+        return m.contact_force_n(car.displacement, car.velocity, r, r_d)
+
+    def loads(self, state: np.ndarray) -> ContactLoads:
+        """Vertical contact force at the on-bridge points."""
+        return ContactLoads(state.reshape(-1)[self.paths.flat_index])
+
+    def complete(self, result: PassageResult, state: np.ndarray) -> None:
+        """Vehicle acceleration and smallest contact force (:func:`_vehicle_indices`)."""
+        result.vehicle_indices.update(_vehicle_indices(self.mass, state[:, 0],
+                                                       self.paths.on[:, 0]))
 
 
-def _setup(config: PassageConfig, bridge: BridgeModel | None
-           ) -> tuple[BridgeBasis, WheelPaths, np.ndarray, SprungMass]:
-    bridge = bridge or BridgeModel(config.bridge)
-    basis = select_basis(bridge, config.solver.n_modes)
-    t = passage_time_s(bridge.length_m, config.speed_m_s, 0.0, config.solver.dt_s,
-                       tail_s=default_tail_s(basis))
-    paths = wheel_paths(basis, config.speed_m_s * t[:, None])
-    return basis, paths, t, SprungMass.from_config(config.train)
+def _basis(config: PassageConfig, bridge: BridgeModel | None) -> BridgeBasis:
+    return select_basis(bridge or BridgeModel(config.bridge), config.solver.n_modes)
 
 
 def solve_sprung_mass(config: PassageConfig, *, bridge: BridgeModel | None = None
@@ -75,7 +122,7 @@ def solve_sprung_mass(config: PassageConfig, *, bridge: BridgeModel | None = Non
 
 def solve_sprung_mass_iterative(config: PassageConfig, *, bridge: BridgeModel | None = None
                                 ) -> PassageResult:
-    """Staggered iteration of paper 2.4 over the whole passage.
+    """Staggered iteration (:func:`simcore.coupling.staggered.solve_staggered`).
 
     Raises
     ------
@@ -83,43 +130,9 @@ def solve_sprung_mass_iterative(config: PassageConfig, *, bridge: BridgeModel | 
         If ``solver.max_iterations`` bridge runs do not reach ``solver.tolerance``.
     """
     start = time.perf_counter()
-    basis, paths, t, vehicle = _setup(config, bridge)
-    sol, e, v = config.solver, config.bridge.track_eccentricity_m, config.speed_m_s
-    force = np.full(paths.on.shape, vehicle.weight_n)  # run 0: vehicle on the rigid rail
-    residuals: list[float] = []
-    runs: list[np.ndarray] = []
-    response: NewmarkResult | None = None
-    for _ in range(sol.max_iterations):
-        q_force = generalized_force(basis, paths, force, eccentricity_m=e)
-        response = integrate_bridge(basis, q_force, sol.dt_s, beta=sol.newmark_beta,
-                                    gamma=sol.newmark_gamma)
-        runs.append(observation_displacement(basis, response))
-        rail = rail_motion(paths, response, v, eccentricity_m=e)
-        car = newmark_modal(
-            np.array([vehicle.omega_rad_s]), np.array([vehicle.damping_ratio]),
-            vehicle.base_excitation(rail.vertical_m, rail.vertical_velocity_m_s), sol.dt_s,
-            beta=sol.newmark_beta, gamma=sol.newmark_gamma)
-        new_force = vehicle.contact_force_n(car.displacement, car.velocity, rail.vertical_m,
-                                            rail.vertical_velocity_m_s)
-        residuals.append(dynamic_force_change(new_force, force, vehicle.weight_n, paths.on,
-                                              DYNAMIC_FORCE_FLOOR * vehicle.weight_n))
-        force = new_force
-        logger.debug("sprung mass iteration %d: residual %.3g", len(runs), residuals[-1])
-        if residuals[-1] < sol.tolerance:
-            break
-    else:
-        raise ConvergenceError(
-            f"sprung-mass iteration did not reach tolerance {sol.tolerance:g} in "
-            f"{sol.max_iterations} iterations (last residual {residuals[-1]:.3g})",
-            iterations=len(runs), residuals=residuals)
-    assert response is not None  # max_iterations >= 1
-    result = bridge_result(config, basis, response, t, converged=True, iterations=len(runs),
-                           wall_time_s=time.perf_counter() - start, residuals=tuple(residuals),
-                           iteration_histories=tuple(runs),
-                           wheel_forces_n=np.where(paths.on, force, 0.0),
-                           solver_info={"method": "iterative"})
-    result.vehicle_indices.update(_vehicle_indices(vehicle, force[:, 0], paths.on[:, 0]))
-    return result
+    basis = _basis(config, bridge)
+    return solve_staggered(config, basis, SprungMassVehicle.build(config, basis),
+                           start_s=start)
 
 
 def _vehicle_indices(vehicle: SprungMass, contact_n: np.ndarray, on: np.ndarray
@@ -138,7 +151,9 @@ def solve_sprung_mass_coupled(config: PassageConfig, *, bridge: BridgeModel | No
                               ) -> PassageResult:
     """Monolithic Newmark solution of bridge and sprung mass with time-varying coupling."""
     start = time.perf_counter()
-    basis, paths, t, vehicle = _setup(config, bridge)
+    basis = _basis(config, bridge)
+    model = SprungMassVehicle.build(config, basis)
+    paths, t, vehicle = model.paths, model.time_s, model.mass
     sol, e, v = config.solver, config.bridge.track_eccentricity_m, config.speed_m_s
     n_steps, nb = t.size, basis.size
     w_x, _, theta_x = paths.slopes
