@@ -42,10 +42,15 @@ Z_95 = float(special.ndtri(0.95))
 
 
 def limit_for(output: str, bridge: BridgeOut) -> float | None:
-    """Code limit of ``output`` on ``bridge`` in the output's unit; ``None`` if none applies."""
+    """Code limit of ``output`` on ``bridge`` in the output's unit; ``None`` if none applies.
+
+    The displacement's limit is ``bridge.deflection_limit_m``: span x deflection ratio, on a
+    continuous girder the shortest span's (the surrogate predicts the largest mid-span
+    displacement over the spans, not which span it is in).
+    """
     lim = bridge.limits
     return {
-        "max_midspan_displacement_m": bridge.span_m * lim.deflection_ratio,
+        "max_midspan_displacement_m": bridge.deflection_limit_m,
         "max_deck_acceleration_m_s2": lim.deck_acceleration_m_s2,
         "max_wheel_unloading_rate": lim.wheel_unloading_rate,
         "max_derailment_coefficient": lim.derailment_coefficient,

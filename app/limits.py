@@ -81,6 +81,11 @@ OUTPUT_LIMITS: dict[str, str] = {
 }
 
 
+#: Limits given as a ratio of the span length (a continuous girder has one value per span,
+#: ``BridgeOut.limits_per_span``); every other limit is the same on every span.
+SPAN_LIMITS: tuple[str, ...] = ("deflection_ratio",)
+
+
 def code_basis(name: str, value: float) -> str | None:
     """Basis text if ``value`` is a code value of limit ``name``, else ``None``."""
     for code_value, text in CODE_BASES.get(name, {}).items():
@@ -114,7 +119,16 @@ def resolve_bases(limits: Mapping[str, float], recorded: Mapping[str, str]) -> d
 def limit_basis_for(output_name: str, bridge: BridgeOut) -> str | None:
     """Basis of the limit that applies to surrogate output ``output_name`` on ``bridge``.
 
-    ``None`` for an output the service knows no limit for.
+    ``None`` for an output the service knows no limit for. On a continuous girder the
+    displacement's basis adds that the limit is the shortest span's (see
+    ``BridgeOut.deflection_limit_m``).
     """
     name = OUTPUT_LIMITS.get(output_name)
-    return None if name is None else bridge.limit_basis.get(name)
+    if name is None:
+        return None
+    basis = bridge.limit_basis.get(name)
+    if name in SPAN_LIMITS and basis is not None and len(bridge.spans_m) > 1:
+        spans = " + ".join(f"{length:g}" for length in bridge.spans_m)
+        basis += (f"; continuous girder of spans {spans} m: the shortest span's limit "
+                  f"(L = {min(bridge.spans_m):g} m) against the largest mid-span displacement")
+    return basis

@@ -55,7 +55,13 @@ class BridgeRow(Base):
 
     id: Mapped[str] = mapped_column(String(64), primary_key=True)
     name: Mapped[str] = mapped_column(String(200))
+    #: Length between the end supports, m: the span of a simply supported girder, the sum of
+    #: the spans of a continuous one (NOT NULL since 0001; SQLite cannot relax that without
+    #: recreating ``bridges``, which fails while other tables reference it).
     span_m: Mapped[float] = mapped_column(Float)
+    #: Span lengths left to right (m) of a continuous girder of 2 or 3 spans; null for a
+    #: simply supported girder of ``span_m`` (migration 0010).
+    spans_m: Mapped[list[float] | None] = mapped_column(JSON(none_as_null=True), nullable=True)
     elastic_modulus_pa: Mapped[float] = mapped_column(Float)
     damping_ratio: Mapped[float] = mapped_column(Float)
     #: Standard deviations of the inspected E (Pa) and damping ratio (1), the same for every

@@ -1,5 +1,5 @@
-"""Bridge schemas: span, inspection values and their uncertainty, cross-section properties,
-code limits and bases.
+"""Bridge schemas: span (one, or 2-3 of a continuous girder), inspection values and their
+uncertainty, cross-section properties, code limits and bases.
 
 The bridge properties are simcore's ``BridgeConfig`` (``simcore/config.py``) with the same
 names, defaults (the paper's 23.1 m girder) and ranges, copied here because the service never
@@ -31,7 +31,11 @@ from app.schemas.common import Range, StoredDatetime, StrictModel, with_examples
 DEFAULT_BRIDGE_ID = "paper-23m"
 BRIDGE_ID_PATTERN = r"^[a-z0-9][a-z0-9_-]{0,63}$"
 
-#: Allowed range of every bridge property, equal to simcore's ``BridgeConfig`` bounds.
+#: Most spans of a continuous girder (simcore's ``MAX_SPANS``).
+MAX_SPANS = 3
+
+#: Allowed range of every scalar bridge property, equal to simcore's ``BridgeConfig`` bounds
+#: (each entry of ``spans_m`` lies in the range of ``span_m``).
 BRIDGE_RANGES: dict[str, Range] = {
     "span_m": Range(0, 200, low_open=True),
     "elastic_modulus_pa": Range(1e9, 1e12, low_open=True),
@@ -280,7 +284,19 @@ class BridgeCreate(_Section):
 
     id: str = Field(pattern=BRIDGE_ID_PATTERN, description="Lower-case slug.")
     name: str = Field(min_length=1, max_length=200)
-    span_m: SpanM = Field(description="Span, m.")
+    spans_m: list[SpanM] | None = Field(
+        None,
+        min_length=1,
+        max_length=MAX_SPANS,
+        description="Span lengths of a continuous girder left to right, m: 1 to 3 entries, "
+        "each in (0, 200]; give span_m or spans_m. One entry is the same bridge as span_m.",
+    )
+    span_m: SpanM | None = Field(
+        None,
+        validate_default=True,
+        description="Span of a simply supported girder, m, in (0, 200]; give span_m or "
+        "spans_m (null or omitted with 2 or 3 spans).",
+    )
     elastic_modulus_pa: ElasticModulusPa = Field(description="Concrete E, Pa.")
     damping_ratio: DampingRatio = Field(description="Structural damping ratio, 1.")
     elastic_modulus_std_pa: ElasticModulusStdPa | None = Field(
@@ -300,6 +316,52 @@ class BridgeCreate(_Section):
     sensor_noise: SensorNoisePatch | None = Field(
         None, description="Noise of the bridge's sensors per output; omitted: the defaults."
     )
+
+    @field_validator("spans_m", mode="before")
+    @classmethod
+    def _one_to_three_spans(cls, value: object) -> object:
+        """A list of 1 to ``MAX_SPANS`` entries (the entries are checked by their type)."""
+        if isinstance(value, list) and not 1 <= len(value) <= MAX_SPANS:
+            raise PydanticCustomError(
+                "span_count", "Input should list 1 to {most} span lengths, not {n}",
+                {"most": MAX_SPANS, "n": len(value)})
+        return value
+
+    @field_validator("span_m")
+    @classmethod
+    def _span_or_spans(cls, value: float | None, info: ValidationInfo) -> float | None:
+        """``span_m`` alone, ``spans_m`` alone, or both for one equal span (simcore's rules).
+
+        A one-entry ``spans_m`` fills an omitted ``span_m``: it is the same bridge.
+        """
+        if "spans_m" not in info.data:  # spans_m itself was invalid and is reported on its own
+            return value
+        spans = info.data["spans_m"]
+        if spans is None:
+            if value is None:
+                raise PydanticCustomError(
+                    "span_missing", "give span_m (one span) or spans_m (1 to {most} spans), "
+                    "each in {range}", {"most": MAX_SPANS, "range": _R["span_m"].text()})
+            return value
+        if len(spans) > 1:
+            if value is not None:
+                raise PydanticCustomError(
+                    "span_with_spans", "the length of a single span; with {n} spans in "
+                    "spans_m give spans_m only (or span_m null)", {"n": len(spans)})
+            return None
+        if value is not None and value != spans[0]:
+            raise PydanticCustomError(
+                "span_disagrees", "{span} disagrees with spans_m = {spans}; give one of "
+                "them", {"span": value, "spans": spans})
+        return spans[0]
+
+    @property
+    def span_lengths_m(self) -> tuple[float, ...]:
+        """Length of every span left to right, m (one entry for a simply supported girder)."""
+        if self.spans_m is not None and len(self.spans_m) > 1:
+            return tuple(self.spans_m)
+        assert self.span_m is not None  # _span_or_spans
+        return (self.span_m,)
 
     @field_validator("elastic_modulus_std_pa", "damping_ratio_std")
     @classmethod
@@ -329,7 +391,14 @@ class BridgeCreate(_Section):
             "inertia_vertical_m4": 7.1,
             "deck_width_m": 12.6,
             "limits": {"deflection_ratio": 0.000625, "deck_acceleration_m_s2": 3.5},
-        }
+        },
+        {
+            "id": "viaduct-2x23m",
+            "name": "Continuous girder over two 23.1 m spans",
+            "spans_m": [23.1, 23.1],
+            "elastic_modulus_pa": 3.45e10,
+            "damping_ratio": 0.02,
+        },
     )
 
 
@@ -390,12 +459,29 @@ class LimitsOut(BaseModel):
     carbody_lateral_acceleration_m_s2: float
 
 
+class SpanLimits(BaseModel):
+    """The limits of one span that depend on its length."""
+
+    span: int = Field(description="Span number, 1 = the left end span.")
+    span_m: float = Field(description="Span length, m.")
+    deflection_limit_m: float = Field(
+        description="Allowed max mid-span displacement of this span, m (span_m x "
+        "limits.deflection_ratio)."
+    )
+
+
 class BridgeOut(BaseModel):
-    """A bridge as stored, with its derived deflection limit and the basis of every limit."""
+    """A bridge as stored, with its derived deflection limits and the basis of every limit."""
 
     id: str
     name: str
-    span_m: float
+    span_m: float | None = Field(
+        description="Span of a simply supported girder, m; null for a continuous girder."
+    )
+    spans_m: list[float] = Field(
+        description="Span lengths left to right, m: one entry (span_m) for a simply supported "
+        "girder, 2 or 3 for a continuous one."
+    )
     elastic_modulus_pa: float
     damping_ratio: float
     elastic_modulus_std_pa: float = Field(description=_STD_DESC["elastic_modulus_std_pa"])
@@ -425,8 +511,18 @@ class BridgeOut(BaseModel):
     @computed_field  # type: ignore[prop-decorator]
     @property
     def deflection_limit_m(self) -> float:
-        """Allowed max midspan displacement, m (span x deflection ratio)."""
-        return self.span_m * self.limits.deflection_ratio
+        """Allowed max midspan displacement, m: span x deflection ratio; for a continuous
+        girder the smallest span limit (the surrogate predicts the largest mid-span
+        displacement over the spans, whichever span it is in)."""
+        return min(self.spans_m) * self.limits.deflection_ratio
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def limits_per_span(self) -> list[SpanLimits]:
+        """Per span, left to right: its length and its deflection limit, m."""
+        ratio = self.limits.deflection_ratio
+        return [SpanLimits(span=k, span_m=length, deflection_limit_m=length * ratio)
+                for k, length in enumerate(self.spans_m, start=1)]
 
 
 DEFAULT_BRIDGE = BridgeCreate(

@@ -36,13 +36,21 @@ from app.schemas.bridges import (
 _UPDATABLE = ("elastic_modulus_pa", "damping_ratio", *STATE_STD_RANGES, *SECTION_DEFAULTS)
 
 
+#: Scalar properties stored under their own name (``span_m`` is stored as the length between
+#: the end supports, see :class:`app.orm.BridgeRow`).
+_STORED_AS_IS = tuple(name for name in BRIDGE_RANGES if name != "span_m")
+
+
 def to_out(row: BridgeRow) -> BridgeOut:
     """Schema view of a stored bridge."""
     limits = LimitsOut.model_validate(row.limits)
+    spans = row.spans_m  # null: a single span of row.span_m
     return BridgeOut(
         id=row.id,
         name=row.name,
-        **{name: getattr(row, name) for name in BRIDGE_RANGES},
+        span_m=row.span_m if spans is None else None,
+        spans_m=[row.span_m] if spans is None else list(spans),
+        **{name: getattr(row, name) for name in _STORED_AS_IS},
         **{name: getattr(row, name) for name in STATE_STD_RANGES},
         limits=limits,
         limit_basis=resolve_bases(limits.model_dump(), row.limit_basis or {}),
@@ -64,15 +72,19 @@ def sensor_noise(
     return out
 
 
-def simcore_bridge_config(bridge: BridgeOut) -> dict[str, float]:
+def simcore_bridge_config(bridge: BridgeOut) -> dict[str, float | list[float]]:
     """The ``bridge`` section of a simcore passage config for ``bridge``.
 
     Every ``simcore.config.BridgeConfig`` property the service stores (span, E, damping and
     the cross-section and mass properties, SI units); ``n_elements`` is a discretisation
     choice and is left to simcore's default. The standard deviations of E and damping are not
-    simcore properties and are left out.
+    simcore properties and are left out. A simply supported girder has ``span_m`` (the section
+    is as before continuous girders existed); a continuous one ``spans_m`` instead.
     """
-    return {name: float(getattr(bridge, name)) for name in BRIDGE_RANGES}
+    span: dict[str, float | list[float]] = (
+        {"span_m": float(bridge.span_m)} if bridge.span_m is not None
+        else {"spans_m": [float(length) for length in bridge.spans_m]})
+    return {**span, **{name: float(getattr(bridge, name)) for name in _STORED_AS_IS}}
 
 
 def refresh_cache(session: Session, rt: Runtime) -> None:
@@ -115,10 +127,13 @@ def _new_row(data: BridgeCreate) -> BridgeRow:
     now = utcnow()
     limits = data.limits.model_dump()
     given = data.limit_basis.model_dump(exclude_none=True) if data.limit_basis else {}
+    spans = data.span_lengths_m
     return BridgeRow(
         id=data.id,
         name=data.name,
-        **{name: getattr(data, name) for name in BRIDGE_RANGES},
+        span_m=sum(spans),
+        spans_m=list(spans) if len(spans) > 1 else None,
+        **{name: getattr(data, name) for name in _STORED_AS_IS},
         **{name: getattr(data, name) for name in STATE_STD_RANGES},
         limits=limits,
         limit_basis=_record_bases({}, limits, LIMIT_NAMES, given, now.date()),

@@ -75,21 +75,32 @@ def campaign_bridge(rt: Runtime, bridge_id: str) -> tuple[BridgeOut, dict[str, f
     Raises
     ------
     InvalidRetrain
-        Unknown bridge, or a stored property outside simcore's range (field ``bridge_id``).
+        Unknown bridge, a continuous girder (simcore's surrogate scaling supports one span so
+        far) or a stored property outside simcore's range (field ``bridge_id``).
     """
     bridge = rt.bridges.get(bridge_id)
     if bridge is None:
         raise InvalidRetrain("bridge_id", f"bridge {bridge_id!r} not found")
+    if len(bridge.spans_m) > 1:
+        raise InvalidRetrain(
+            "bridge_id",
+            f"bridge {bridge_id!r} is a continuous girder of {len(bridge.spans_m)} spans: the "
+            "surrogate's physics scaling supports a single span so far, so the service cannot "
+            "retrain it; register a model trained for it under MODELS_DIR",
+        )
     config = simcore_bridge_config(bridge)
+    checked: dict[str, float] = {}
     for name, allowed in BRIDGE_RANGES.items():
         value = config.get(name)
-        if value is None or not math.isfinite(value) or not allowed.contains(value):
+        if not isinstance(value, float) or not math.isfinite(value) or not allowed.contains(
+                value):
             raise InvalidRetrain(
                 "bridge_id",
                 f"bridge {bridge_id!r} has an invalid definition: {name} = {value!r}, "
                 f"allowed {allowed.text()}; correct it with PATCH /v1/bridges/{bridge_id}",
             )
-    return bridge, config
+        checked[name] = value
+    return bridge, checked
 
 
 def active_model_dir(session: Session, bridge: BridgeOut) -> Path | None:

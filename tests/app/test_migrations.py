@@ -1,5 +1,6 @@
 """Alembic: real SQLite databases of older revisions upgrade to head (bridge section, limit
-bases, job gate results, std of the inspected E and damping, monitoring) and downgrade again."""
+bases, job gate results, std of the inspected E and damping, monitoring, continuous girders)
+and downgrade again."""
 
 from __future__ import annotations
 
@@ -199,3 +200,52 @@ def test_upgrade_0004_to_0005_gives_existing_bridges_the_default_sensor_noise(
     assert "sensor_noise" not in names and "elastic_modulus_std_pa" in names
     assert not tables & {"drift_tests", "alerts", "state_posteriors", "state_adoptions"}
     assert ("b1",) in rows
+
+
+def test_upgrade_0009_to_0010_keeps_bridges_single_spans_and_downgrade_refuses_girders(
+    tmp_path: Path, make_settings: Callable[..., Settings]
+) -> None:
+    path = tmp_path / "old.db"
+    url = f"sqlite:///{path}"
+    command.upgrade(_alembic(url), "0009")
+    with sqlite3.connect(path) as db:
+        db.execute("INSERT INTO bridges (id, name, span_m, elastic_modulus_pa, damping_ratio, "
+                   "limits, created_at, updated_at) VALUES ('b1', 'b1', 24.5, 3.3e10, 0.021, ?, "
+                   "'2026-12-01 00:00:00', '2026-12-01 00:00:00')", (json.dumps(LIMITS),))
+        db.execute("INSERT INTO models VALUES ('b1', '7', '/nowhere', 'x', '{}', "
+                   "'2026-12-01 00:00:00.000000')")  # a row referencing bridges
+    command.upgrade(_alembic(url), "0010")
+    with sqlite3.connect(path) as db:
+        columns = {row[1]: row for row in db.execute("PRAGMA table_info(bridges)")}
+        stored = db.execute("SELECT span_m, spans_m FROM bridges WHERE id = 'b1'").fetchone()
+    assert columns["spans_m"][3] == 0, "nullable"
+    assert stored == (24.5, None), "an existing bridge is a single span"
+    with TestClient(create_app(make_settings(database_url=url))) as client:
+        b1 = client.get("/v1/bridges/b1").json()
+        assert (b1["span_m"], b1["spans_m"]) == (24.5, [24.5])
+        assert b1["deflection_limit_m"] == 24.5 * 0.000625
+        assert b1["limits_per_span"] == [
+            {"span": 1, "span_m": 24.5, "deflection_limit_m": 24.5 * 0.000625}]
+        resp = client.post("/v1/bridges", headers=ADMIN, json={
+            "id": "girder", "name": "girder", "spans_m": [20.0, 25.0],
+            "elastic_modulus_pa": 3.45e10, "damping_ratio": 0.02})
+        assert resp.status_code == 201, resp.text
+    with sqlite3.connect(path) as db:
+        stored = db.execute("SELECT span_m, spans_m FROM bridges WHERE id = 'girder'").fetchone()
+        single = db.execute("SELECT spans_m IS NULL FROM bridges WHERE id = 'paper-23m'")
+        assert single.fetchone() == (1,), "a single span is stored as SQL NULL, not JSON null"
+    assert stored == (45.0, "[20.0, 25.0]"), "span_m holds the length between end supports"
+
+    with pytest.raises(RuntimeError, match="continuous girders are stored .*: girder$"):
+        command.downgrade(_alembic(url), "0009")
+    with sqlite3.connect(path) as db:
+        assert "spans_m" in {row[1] for row in db.execute("PRAGMA table_info(bridges)")}
+        db.execute("DELETE FROM bridges WHERE id = 'girder'")
+    command.downgrade(_alembic(url), "0009")
+    with sqlite3.connect(path) as db:
+        names = {row[1] for row in db.execute("PRAGMA table_info(bridges)")}
+        rows = db.execute("SELECT id, span_m FROM bridges ORDER BY id").fetchall()
+        models = db.execute("SELECT version FROM models WHERE bridge_id = 'b1'").fetchall()
+    assert "spans_m" not in names
+    assert rows == [("b1", 24.5), ("paper-23m", 23.1)]
+    assert models == [("7",)], "rows referencing bridges are kept"
