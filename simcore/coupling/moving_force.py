@@ -24,7 +24,7 @@ from simcore.coupling.common import default_tail_s, passage_time_s
 from simcore.coupling.staggered import solve_staggered
 from simcore.coupling.vehicle import ContactLoads
 from simcore.result import PassageResult
-from simcore.train_loads import axle_layout
+from simcore.vehicle.axles import axle_layout
 
 
 @dataclass(frozen=True)

@@ -42,7 +42,7 @@ from simcore.coupling.staggered import solve_staggered
 from simcore.coupling.vehicle import ContactLoads
 from simcore.newmark import NewmarkResult, NewmarkStepper, newmark_modal
 from simcore.result import PassageResult
-from simcore.sprung_mass import SprungMass
+from simcore.vehicle.sprung_mass import SprungMass
 
 
 @dataclass(frozen=True)

@@ -113,7 +113,7 @@ class PhysicsScaling:
             supported span's.
         """
         from simcore.bridge import BridgeModel
-        from simcore.train_loads import car_axle_offsets_m
+        from simcore.vehicle.axles import car_axle_offsets_m
 
         if bridge.span_m is None:
             raise ValueError(f"the surrogate's physics reference is the simply supported "

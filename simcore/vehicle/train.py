@@ -2,7 +2,7 @@ r"""A train of 31-DOF cars: per-car parameters, wheelset layout and static loads
 
 Cars are independent (paper 2.1, assumption a): no coupler forces. Every car has its own
 car-body mass; cars with equal parameters share one set of matrices. Wheelset positions
-follow the car geometry of :mod:`simcore.train_loads` (car length :math:`2 d_3`, bogies at
+follow the car geometry of :mod:`simcore.vehicle.axles` (car length :math:`2 d_3`, bogies at
 :math:`\pm d_2`, wheelsets at :math:`\pm d_1` from the bogie centre).
 """
 
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from simcore.config import TrainConfig
-from simcore.train_loads import car_axle_offsets_m
+from simcore.vehicle.axles import car_axle_offsets_m
 from simcore.vehicle.car31 import Car31
 from simcore.vehicle.parameters import CarParameters
 

@@ -6,7 +6,7 @@ import pytest
 from simcore.config import PassageConfig, TrainConfig
 from simcore.constants import G
 from simcore.passage import run_passage
-from simcore.train_loads import axle_layout
+from simcore.vehicle.axles import axle_layout
 
 SPAN, E_SOFT, INERTIA, MASS = 23.1, 3.0e9, 6.78, 2500 * 8.494 + 16000
 #: Fryba's dynamic amplification of mid-span deflection, undamped, peak while the force is on.

@@ -14,7 +14,7 @@ from simcore.montecarlo.schema import DEFAULT_OUTPUTS, PARAMETER_COLUMNS
 from simcore.surrogate.physics import PhysicsScaling
 from simcore.surrogate.predictive import PredictiveSurrogate
 from simcore.surrogate.predictive_onnx import OUTPUT_NAMES, predictive_onnx_model
-from simcore.train_loads import axle_layout
+from simcore.vehicle.axles import axle_layout
 
 REPO = Path(__file__).resolve().parents[2]
 TRAINING = REPO / "models" / "paper-23m" / "datasets" / "envelope-n2000-seed1.csv"
