@@ -159,3 +159,12 @@ def test_the_dashboard_shows_the_spans(client: TestClient) -> None:
     assert page.status_code == 200, page.text
     assert "Spans 20 + 25 m" in page.text
     assert "Span 23.1 m" in client.get("/dashboard/bridges/paper-23m").text
+
+
+def test_every_openapi_example_of_a_new_bridge_is_accepted(client: TestClient) -> None:
+    spec = client.get("/openapi.json").json()
+    examples = spec["components"]["schemas"]["BridgeCreate"]["examples"]
+    assert any("spans_m" in example for example in examples)
+    for example in examples:
+        resp = client.post("/v1/bridges", json=example, headers=ADMIN)
+        assert resp.status_code == 201, resp.text
