@@ -5,9 +5,10 @@ r"""Sprung mass crossing the bridge (``train.model = "sprung_mass"``), two ways.
 vehicle on the moved bridge, ... until the contact force changes by less than
 ``solver.tolerance`` times its dynamic part :math:`\max_t |P - m g|` while on the bridge).
 
-*Coupled*: one Newmark system for the generalised bridge coordinates :math:`q` and the mass
-displacement :math:`z`, with the contact-point shape :math:`\phi = \phi_w + e \phi_\theta`
-and its slope :math:`\phi'` at :math:`x(t) = V t`:
+*Coupled*: :class:`SprungMassVehicle` in the monolithic solver of
+:mod:`simcore.coupling.monolithic`, one Newmark system for the generalised bridge coordinates
+:math:`q` and the mass displacement :math:`z`, with the contact-point shape
+:math:`\phi = \phi_w + e \phi_\theta` and its slope :math:`\phi'` at :math:`x(t) = V t`:
 
 .. math::
 
@@ -37,10 +38,11 @@ from simcore.coupling.bridge_response import (
     select_basis,
     wheel_paths,
 )
-from simcore.coupling.common import bridge_result, default_tail_s, passage_time_s
+from simcore.coupling.common import default_tail_s, passage_time_s
+from simcore.coupling.monolithic import solve_monolithic
 from simcore.coupling.staggered import solve_staggered
-from simcore.coupling.vehicle import ContactLoads
-from simcore.newmark import NewmarkResult, NewmarkStepper, newmark_modal
+from simcore.coupling.vehicle import VERTICAL, ContactLoads, InputMatrices
+from simcore.newmark import newmark_modal
 from simcore.result import PassageResult
 from simcore.vehicle.sprung_mass import SprungMass
 
@@ -107,6 +109,40 @@ class SprungMassVehicle:
         result.vehicle_indices.update(_vehicle_indices(self.mass, state[:, 0],
                                                        self.paths.on[:, 0]))
 
+    # the monolithic solver's view: one DOF z, one vertical input channel r
+    n_dofs: int = field(default=1, init=False)
+    first_step: int = field(default=0, init=False)
+
+    @property
+    def dof_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(m, c, k) as 1 x 1 matrices."""
+        m = self.mass
+        return (np.array([[m.mass_kg]]), np.array([[m.damping_n_s_m]]),
+                np.array([[m.stiffness_n_m]]))
+
+    @property
+    def input_channels(self) -> tuple[np.ndarray, np.ndarray]:
+        """The contact's vertical rail motion."""
+        return np.array([0]), np.array([VERTICAL])
+
+    @property
+    def input_matrices(self) -> InputMatrices:
+        """m z'' + c z' + k z = k r + c r', P = m g - (k r + c r' - k z - c z')."""
+        k, c = np.array([[self.mass.stiffness_n_m]]), np.array([[self.mass.damping_n_s_m]])
+        return InputMatrices(kxu=-k, cxu=-c, muu=np.zeros((1, 1)), cuu=c, kuu=k, cux=-c,
+                             kux=-k, static=np.array([self.mass.weight_n]))
+
+    def irregularity_inputs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """None: the rail is smooth."""
+        zero = np.zeros((self.time_s.size, 1))
+        return zero, zero, zero
+
+    def coupled_state(self, x: np.ndarray, x_dot: np.ndarray, x_ddot: np.ndarray,
+                      rail: RailMotion) -> np.ndarray:
+        """Contact force from the mass's motion and the rail's under it."""
+        r, r_d = self.paths.grid(rail.vertical_m), self.paths.grid(rail.vertical_velocity_m_s)
+        return self.mass.contact_force_n(x, x_dot, r, r_d)
+
 
 def _basis(config: PassageConfig, bridge: BridgeModel | None) -> BridgeBasis:
     return select_basis(bridge or BridgeModel(config.bridge), config.solver.n_modes)
@@ -149,46 +185,9 @@ def _vehicle_indices(vehicle: SprungMass, contact_n: np.ndarray, on: np.ndarray
 
 def solve_sprung_mass_coupled(config: PassageConfig, *, bridge: BridgeModel | None = None
                               ) -> PassageResult:
-    """Monolithic Newmark solution of bridge and sprung mass with time-varying coupling."""
+    """Monolithic Newmark solution of bridge and sprung mass with time-varying coupling
+    (:func:`simcore.coupling.monolithic.solve_monolithic`)."""
     start = time.perf_counter()
     basis = _basis(config, bridge)
-    model = SprungMassVehicle.build(config, basis)
-    paths, t, vehicle = model.paths, model.time_s, model.mass
-    sol, e, v = config.solver, config.bridge.track_eccentricity_m, config.speed_m_s
-    n_steps, nb = t.size, basis.size
-    w_x, _, theta_x = paths.slopes
-    phi = np.zeros((n_steps, nb))
-    dphi = np.zeros((n_steps, nb))
-    phi[paths.step_index] = paths.shapes.w + e * paths.shapes.theta
-    dphi[paths.step_index] = w_x + e * theta_x
-    mb, cb, kb = basis.matrices()
-    m_, c_, k_ = vehicle.mass_kg, vehicle.damping_n_s_m, vehicle.stiffness_n_m
-    mass = np.zeros((nb + 1, nb + 1))
-    mass[:nb, :nb] = mb
-    mass[nb, nb] = m_
-    outer = phi[:, :, None] * phi[:, None, :]
-    damping = np.zeros((n_steps, nb + 1, nb + 1))
-    damping[:, :nb, :nb] = cb + c_ * outer
-    damping[:, :nb, nb] = damping[:, nb, :nb] = -c_ * phi
-    damping[:, nb, nb] = c_
-    stiffness = np.zeros_like(damping)
-    stiffness[:, :nb, :nb] = kb + k_ * outer + c_ * v * phi[:, :, None] * dphi[:, None, :]
-    stiffness[:, :nb, nb] = -k_ * phi
-    stiffness[:, nb, :nb] = -k_ * phi - c_ * v * dphi
-    stiffness[:, nb, nb] = k_
-    force = np.zeros((n_steps, nb + 1))
-    force[:, :nb] = vehicle.weight_n * phi
-    stepper = NewmarkStepper(sol.dt_s, beta=sol.newmark_beta, gamma=sol.newmark_gamma)
-    zero = np.zeros(nb + 1)
-    x, xd, xdd = stepper.run_varying(mass, damping, stiffness, force, zero, zero)
-    bridge_response = NewmarkResult(x[:, :nb], xd[:, :nb], xdd[:, :nb], sol.dt_s,
-                                    sol.newmark_beta, sol.newmark_gamma, "coupled-step")
-    rail = (phi * x[:, :nb]).sum(axis=1)
-    rail_velocity = (phi * xd[:, :nb]).sum(axis=1) + v * (dphi * x[:, :nb]).sum(axis=1)
-    contact = vehicle.contact_force_n(x[:, nb], xd[:, nb], rail, rail_velocity)
-    result = bridge_result(config, basis, bridge_response, t, converged=True, iterations=1,
-                           wall_time_s=time.perf_counter() - start,
-                           wheel_forces_n=np.where(paths.on[:, 0], contact, 0.0)[:, None],
-                           solver_info={"method": "coupled"})
-    result.vehicle_indices.update(_vehicle_indices(vehicle, contact, paths.on[:, 0]))
-    return result
+    return solve_monolithic(config, basis, SprungMassVehicle.build(config, basis),
+                            start_s=start)

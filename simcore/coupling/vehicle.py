@@ -139,3 +139,73 @@ class RailVehicle(Protocol[State]):
     def complete(self, result: PassageResult, state: State) -> None:
         """Add the model's indices and histories of ``state`` to ``result``."""
         ...
+
+
+#: Channel kinds of :attr:`CoupledVehicle.input_channels`: the rail motion a channel reads.
+VERTICAL, ROLL, LATERAL = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class InputMatrices:
+    r"""How the rail inputs :math:`u` (``n_u`` channels) drive the vehicle DOFs :math:`x`
+    (``n_x``) and give its loads on the rail (:mod:`simcore.coupling.monolithic`):
+
+    .. math::
+
+        M \ddot x + C \dot x + K x = -(K_{xu} u + C_{xu} \dot u), \qquad
+        L = S - (M_{uu} \ddot u + C_{uu} \dot u + K_{uu} u + C_{ux} \dot x + K_{ux} x).
+
+    ``L`` is the load along each channel's rail motion (a vertical force for a vertical
+    channel, a torque for a roll channel, a lateral force for a lateral one) [N or N m].
+    """
+
+    kxu: np.ndarray  #: (n_x, n_u)
+    cxu: np.ndarray  #: (n_x, n_u)
+    muu: np.ndarray  #: (n_u, n_u)
+    cuu: np.ndarray  #: (n_u, n_u)
+    kuu: np.ndarray  #: (n_u, n_u)
+    cux: np.ndarray  #: (n_u, n_x)
+    kux: np.ndarray  #: (n_u, n_x)
+    static: np.ndarray  #: (n_u,) static loads S
+
+
+class CoupledVehicle(RailVehicle[State], Protocol[State]):
+    """A :class:`RailVehicle` that also gives its matrices, for the monolithic solver."""
+
+    @property
+    def n_dofs(self) -> int:
+        """Number of independent vehicle DOFs ``n_x``."""
+        ...
+
+    @property
+    def first_step(self) -> int:
+        """Global step (<= 0) where the vehicle's integration starts, at rest."""
+        ...
+
+    @property
+    def dof_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(M, C, K) of the vehicle DOFs, ``(n_x, n_x)`` each."""
+        ...
+
+    @property
+    def input_channels(self) -> tuple[np.ndarray, np.ndarray]:
+        """(contact, kind) of every rail-input channel, ``(n_u,)`` int arrays; kinds are
+        :data:`VERTICAL` (w + e theta), :data:`ROLL` (theta), :data:`LATERAL` (v + h theta)."""
+        ...
+
+    @property
+    def input_matrices(self) -> InputMatrices:
+        """The vehicle's input and load matrices."""
+        ...
+
+    def irregularity_inputs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Track-irregularity part of the inputs and its time derivatives on the global steps
+        from :attr:`first_step` on, ``(n_steps - first_step, n_u)`` each (zero where a
+        contact's window has not begun or is over)."""
+        ...
+
+    def coupled_state(self, x: np.ndarray, x_dot: np.ndarray, x_ddot: np.ndarray,
+                      rail: RailMotion) -> State:
+        """The state from the vehicle DOF histories ``(n_steps - first_step, n_x)`` and the
+        bridge motion ``rail`` at the on-bridge points."""
+        ...

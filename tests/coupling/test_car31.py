@@ -6,8 +6,7 @@ import pytest
 
 from simcore.config import PassageConfig
 from simcore.constants import G
-from simcore.coupling.car31 import solve_car31_iterative
-from simcore.coupling.car31_coupled import solve_car31_coupled
+from simcore.coupling.car31 import solve_car31_coupled, solve_car31_iterative
 from simcore.coupling.moving_force import solve_moving_force
 from simcore.errors import ConvergenceError
 from simcore.passage import run_passage
