@@ -253,8 +253,8 @@ def integrate_bridge(
 
 @dataclass(frozen=True)
 class RailMotion:
-    """Bridge motion at the wheels, ``(n_steps, n_wheels)``, zero off the bridge (or
-    ``(n_on,)`` at the on-bridge points of :class:`WheelPaths`).
+    """Bridge motion at the wheels, ``(n_on,)`` arrays at the on-bridge points of
+    :class:`WheelPaths`.
 
     Time derivatives are total (moving point): :math:`\\dot r = \\phi \\dot q + V \\phi' q`,
     :math:`\\ddot r = \\phi \\ddot q + 2 V \\phi' \\dot q + V^2 \\phi'' q`
@@ -278,11 +278,9 @@ def rail_motion(
     *,
     eccentricity_m: np.ndarray | float = 0.0,
     rail_height_m: float = 0.0,
-    at_points: bool = False,
 ) -> RailMotion:
-    """Displacement, velocity (and vertical, torsion acceleration) of the track at every
-    wheel: on the ``(n_steps, n_wheels)`` grid, or at the on-bridge points for
-    ``at_points=True``."""
+    """Displacement, velocity (and vertical, torsion acceleration) of the track at the
+    on-bridge points of ``paths`` (:meth:`WheelPaths.grid` puts them on the grid)."""
     i = paths.step_index
     q, qd, qdd = response.displacement[i], response.velocity[i], response.acceleration[i]
     s = paths.shapes
@@ -300,8 +298,7 @@ def rail_motion(
             + speed_m_s**2 * dot(s.w_xx, q) + e * th_dd)
     lat = dot(s.v, q) + rail_height_m * th
     lat_d = dot(s.v, qd) + speed_m_s * dot(v_x, q) + rail_height_m * th_d
-    values = (w, w_d, w_dd, lat, lat_d, th, th_d, th_dd)
-    return RailMotion(*(values if at_points else (paths.grid(a) for a in values)))
+    return RailMotion(w, w_d, w_dd, lat, lat_d, th, th_d, th_dd)
 
 
 def lowpass(signal: np.ndarray, dt: float, cutoff_hz: float, *, order: int = FILTER_ORDER

@@ -159,8 +159,9 @@ def bridge_inputs(rail: RailMotion, paths: WheelPaths, layout: TimeLayout, n_car
                   ) -> RailInputs:
     """Bridge-induced rail inputs of every car from local step ``layout.window_start`` on.
 
-    ``rail`` is the bridge motion at the on-bridge points (``rail_motion(...,
-    at_points=True)``); each point goes to its car's window (zero where no wheel is on).
+    ``rail`` is the bridge motion at the on-bridge points
+    (:func:`~simcore.coupling.bridge_response.rail_motion`); each point goes to its car's
+    window (zero where no wheel is on).
     """
     start = layout.window_start
     n = layout.n_local - start
@@ -293,18 +294,6 @@ class WheelForces:
     p_right: np.ndarray  #: wheel load, right rail [N]
     h_left: np.ndarray  #: lateral force on the left rail [N]
     h_right: np.ndarray  #: lateral force on the right rail [N]
-
-    def components(self, eccentricity_m: float, half_gauge_m: float, rail_height_m: float
-                   ) -> np.ndarray:
-        """(lateral, vertical, torsional) bridge loads per wheelset (paper eq. 7), (3, n, w).
-
-        The torque about the girder axis is
-        :math:`e (P_L + P_R) + b_0 (P_R - P_L) + h (H_L + H_R)`.
-        """
-        fy = self.h_left + self.h_right
-        fz = self.p_left + self.p_right
-        mt = eccentricity_m * fz + half_gauge_m * (self.p_right - self.p_left) + rail_height_m * fy
-        return np.stack([fy, fz, mt])
 
 
 def global_forces(response: CarResponse, layout: TimeLayout, p0: np.ndarray) -> WheelForces:

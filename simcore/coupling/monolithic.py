@@ -171,7 +171,7 @@ def solve_monolithic(config: PassageConfig, basis: BridgeBasis,
     g_rows = slice(-first, None)
     response = NewmarkResult(u[g_rows, :nb], ud[g_rows, :nb], ua[g_rows, :nb], sc.dt_s,
                              sc.newmark_beta, sc.newmark_gamma, "coupled-step-loop")
-    rail = rail_motion(paths, response, v, eccentricity_m=e, rail_height_m=h, at_points=True)
+    rail = rail_motion(paths, response, v, eccentricity_m=e, rail_height_m=h)
     state = vehicle.coupled_state(u[:, xs], ud[:, xs], ua[:, xs], rail)
     result = bridge_result(
         config, basis, response, vehicle.time_s, converged=True, iterations=1,

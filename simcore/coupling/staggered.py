@@ -147,7 +147,7 @@ def solve_staggered(
         if converged:
             break
         rail = rail_motion(paths, response, config.speed_m_s, eccentricity_m=e,
-                           rail_height_m=h, at_points=True)
+                           rail_height_m=h)
         state = vehicle.moved_state(rigid, rail)
         new = vehicle.loads(state)
         new_components = new.components(e, h)

@@ -128,8 +128,8 @@ class RailVehicle(Protocol[State]):
 
     def moved_state(self, rigid: State, rail: RailMotion) -> State:
         """Response on the moving bridge: ``rigid`` plus the response to the bridge motion
-        ``rail`` at the on-bridge points of :attr:`paths` (``rail_motion(...,
-        at_points=True)``)."""
+        ``rail`` at the on-bridge points of :attr:`paths`
+        (:func:`~simcore.coupling.bridge_response.rail_motion`)."""
         ...
 
     def loads(self, state: State) -> ContactLoads:
