@@ -6,7 +6,7 @@ import hashlib
 import json
 import uuid
 from collections.abc import Iterator, Sequence
-from datetime import UTC, datetime, timedelta
+from datetime import MAXYEAR, UTC, datetime, timedelta
 from typing import Any
 
 from fastapi.concurrency import run_in_threadpool
@@ -335,8 +335,12 @@ _BUCKET_WIDTH = {"hour": timedelta(hours=1), "day": timedelta(days=1),
 
 
 def _bucket_end(start: datetime, bucket: Bucket) -> datetime:
+    """End of the bucket starting at ``start``; December 9999 (its end, year 10000, is past
+    what a datetime holds) ends at the largest datetime, 9999-12-31T23:59:59.999999Z."""
     if bucket != "month":
         return start + _BUCKET_WIDTH[bucket]
+    if start.year == MAXYEAR and start.month == 12:
+        return datetime.max.replace(tzinfo=UTC)
     year, month = divmod(start.month, 12)
     return start.replace(year=start.year + year, month=month + 1)
 

@@ -286,3 +286,28 @@ def test_summary_refuses_bad_windows_and_unknown_bridges(client: TestClient) -> 
     assert empty["bucket"] == "day" and empty["buckets"] == []
     until = datetime.fromisoformat(empty["until"])
     assert until - datetime.fromisoformat(empty["since"]) == timedelta(days=365)
+
+
+def test_the_last_representable_month_and_day(client: TestClient) -> None:
+    """A passage late in December 9999 (passage times go up to 9999-12-30T23:59:59Z): its
+    month ends past what a datetime holds, so the bucket ends at the largest datetime; the
+    day and hour buckets and the whole-day/whole-hour split work up to the edge (these were
+    a 500)."""
+    last = "9999-12-30T23:59:59Z"
+    for passed_at in ("9999-12-15T12:00:00Z", "9999-12-30T23:30:00Z"):
+        resp = client.post("/v1/passages", json={"bridge_id": "paper-23m", "speed_kmh": 280.0,
+                                                 "passed_at": passed_at})
+        assert resp.status_code == 201, resp.text
+    url = "/v1/bridges/paper-23m/summary"
+    for bucket, starts, end in (
+            ("month", ["9999-12-01T00:00:00Z"], "9999-12-31T23:59:59.999999Z"),
+            ("day", ["9999-12-15T00:00:00Z", "9999-12-30T00:00:00Z"], "9999-12-31T00:00:00Z"),
+            ("hour", ["9999-12-30T23:00:00Z"], "9999-12-31T00:00:00Z")):
+        since = "9999-12-30T20:00:00Z" if bucket == "hour" else "9999-11-01T00:00:00Z"
+        resp = client.get(url, params={"bucket": bucket, "since": since, "until": last})
+        assert resp.status_code == 200, (bucket, resp.text)
+        got = resp.json()
+        assert BridgeSummary.model_validate(got).model_dump(mode="json") == got
+        assert [b["start"] for b in got["buckets"]] == starts, bucket
+        assert got["buckets"][-1]["end"] == end, bucket
+        assert sum(b["passages"] for b in got["buckets"]) == (1 if bucket == "hour" else 2)
