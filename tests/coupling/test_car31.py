@@ -10,7 +10,7 @@ from simcore.coupling.car31 import solve_car31_coupled, solve_car31_iterative
 from simcore.coupling.moving_force import solve_moving_force
 from simcore.errors import ConvergenceError
 from simcore.passage import run_passage
-from tests.coupling.test_car31_regression import load_pinned
+from tests.coupling.test_car31_regression import load_pinned, rtol
 
 SMOOTH = {"spectrum": "none"}
 
@@ -37,7 +37,7 @@ def test_paper_case_converges_within_6_iterations(paper_case):
                 "max_carbody_vertical_acceleration_m_s2",
                 "max_carbody_lateral_acceleration_m_s2", "irregularity_vertical_std_m",
                 "irregularity_torsional_mean_rad"):
-        assert s[key] == pytest.approx(pinned[key], rel=1e-9, abs=0.0), (
+        assert s[key] == pytest.approx(pinned[key], rel=rtol(key), abs=0.0), (
             f"{key}: {s[key]!r} vs pinned {pinned[key]!r}")
     assert s["wall_time_s"] > 0.0, "wall time measured"
     assert 0.0 < s["max_wheel_unloading_rate"] < 1.0, "wheel unloading rate in (0, 1)"

@@ -10,8 +10,12 @@ a21aec5 (before the issue-13 speed-up) with::
     .venv/bin/python -m tests.coupling.test_car31_regression \
         tests/coupling/car31_default_passage.json
 
-Tolerance: 1e-9 relative for every float; history samples also 1e-9 of the history's largest
-magnitude absolute (a sample near a zero crossing has no meaningful relative error).
+Tolerance: 1e-9 relative for every float (:func:`rtol`), 1e-8 for the bridge's lateral
+response; history samples also that fraction of the history's largest magnitude absolute (a
+sample near a zero crossing has no meaningful relative error). The lateral displacement is
+3.3 um, left over from the car's lateral modes, whose eigen-decomposition LAPACK rounds
+differently on another CPU: recorded on the machine of 2026-12-17, it differs by 1.4e-9 on an
+AMD EPYC (every other value by < 1e-9); a refactor on one machine changes it by < 1e-13.
 Integers, booleans and strings are compared exactly. Refactorings and speed-ups must keep
 these; a physics change must re-record the file and say why in docs/physics.md.
 """
@@ -33,6 +37,8 @@ from simcore.result import PassageResult
 
 PINNED_FILE = Path(__file__).with_name("car31_default_passage.json")
 RTOL = 1e-9
+#: Tolerance of the bridge's lateral response, rounded differently by another CPU's LAPACK.
+LATERAL_RTOL = 1e-8
 #: Summary keys that are not results of the physics.
 UNPINNED = ("wall_time_s",)
 N_SAMPLES = 12
@@ -66,8 +72,13 @@ def record(result: PassageResult) -> dict[str, Any]:
             "summary": summary, "histories": histories}
 
 
+def rtol(where: str) -> float:
+    """Relative tolerance of the value named ``where`` (see the module doc)."""
+    return LATERAL_RTOL if "lateral_displacement" in where else RTOL
+
+
 def assert_same(actual: Any, expected: Any, where: str) -> None:
-    """Recursive comparison: floats to :data:`RTOL` relative, everything else exactly."""
+    """Recursive comparison: floats to :func:`rtol` relative, everything else exactly."""
     if isinstance(expected, dict):
         assert isinstance(actual, dict) and set(actual) == set(expected), (
             f"{where}: keys {sorted(actual) if isinstance(actual, dict) else actual} vs "
@@ -81,8 +92,9 @@ def assert_same(actual: Any, expected: Any, where: str) -> None:
             assert_same(a, e, f"{where}[{i}]")
     elif isinstance(expected, float) and not isinstance(actual, bool):
         assert isinstance(actual, float | int), f"{where}: {actual!r} vs {expected!r}"
-        assert math.isclose(actual, expected, rel_tol=RTOL, abs_tol=0.0), (
-            f"{where}: {actual!r} vs pinned {expected!r} (rel {RTOL})")
+        tol = rtol(where)
+        assert math.isclose(actual, expected, rel_tol=tol, abs_tol=0.0), (
+            f"{where}: {actual!r} vs pinned {expected!r} (rel {tol})")
     else:
         assert actual == expected and type(actual) is type(expected), (
             f"{where}: {actual!r} vs pinned {expected!r}")
@@ -112,8 +124,9 @@ def test_every_history_matches_its_pinned_statistics_and_samples(default_passage
         flat = values.ravel()
         assert_same(float(np.max(np.abs(flat))), exp["max_abs"], f"{name}.max_abs")
         assert_same(float(np.sqrt(np.mean(flat**2))), exp["rms"], f"{name}.rms")
-        np.testing.assert_allclose(flat[exp["sample_index"]], exp["sample"], rtol=RTOL,
-                                   atol=RTOL * exp["max_abs"], err_msg=f"{name} samples")
+        tol = rtol(name)
+        np.testing.assert_allclose(flat[exp["sample_index"]], exp["sample"], rtol=tol,
+                                   atol=tol * exp["max_abs"], err_msg=f"{name} samples")
 
 
 def test_the_pinned_file_is_what_record_produces(default_passage, pinned):

@@ -57,7 +57,7 @@ def reference() -> dict[str, float]:
         ot.LogNormal(math.log(14.0) - 0.5 * sigma_log**2, sigma_log, 0.0),
         ot.Normal(3.0, 0.6),
         ot.Uniform(1.0, 2.0),
-        ot.TruncatedDistribution(ot.Normal(1.0, 0.3), 0.5, 2.0),
+        ot.TruncatedDistribution(ot.Normal(1.0, 0.3), ot.Interval(0.5, 2.0)),
     ]
     vector = ot.RandomVector(ot.JointDistribution(marginals))
     model = ot.PythonFunction(4, 1, lambda x: [x[0] - x[1] * x[2] * x[3]])
@@ -65,10 +65,11 @@ def reference() -> dict[str, float]:
     solver = ot.AbdoRackwitz()
     solver.setMaximumIterationNumber(200)
     solver.setMaximumConstraintError(1e-10)
-    form = ot.FORM(solver, event, ot.JointDistribution(marginals).getMean())
+    solver.setStartingPoint(ot.JointDistribution(marginals).getMean())
+    form = ot.FORM(solver, event)
     form.run()
     result = form.getResult()
-    sorm = ot.SORM(solver, event, ot.JointDistribution(marginals).getMean())
+    sorm = ot.SORM(solver, event)
     sorm.run()
     u_star = np.array(result.getStandardSpaceDesignPoint())
     # importance sampling around the design point to a 0.5 % CoV: the sampling reference

@@ -154,10 +154,12 @@ def test_all_criteria_and_the_system_bounds(shipped: TestClient) -> None:
     assert sls["limit_state_class"] == "SLS" and sls["target_reliability_index"] == 2.9
     comfort = by_name["max_carbody_vertical_acceleration_m_s2"]["period"]
     assert comfort["target_reliability_index"] is None and comfort["meets_target"] is None
-    # P_T <= N * p (union bound; the quadrature's p and the sampled one differ by a few %)
+    # P_T <= N * p (union bound). P_T comes from the quadrature's p, the reported p is sampled:
+    # they differ by the estimate's error, so the bound holds to 4 standard deviations (CoV)
     for r in body["results"]:
         if r["probability"] > 1e-12:
-            assert r["period"]["probability"] <= 36_500 * r["probability"] * 1.1, r
+            slack = 1.0 + 4.0 * (r["cov"] if r["cov"] is not None else 0.05)
+            assert r["period"]["probability"] <= 36_500 * r["probability"] * slack, r
 
 
 def test_fifty_year_targets(shipped: TestClient) -> None:
