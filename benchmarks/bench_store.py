@@ -787,8 +787,8 @@ def report(backend: str, res: dict[str, Any], command: str) -> str:
              f"with other work: 1/5/15-minute load {res['load_before']} before the reads, "
              f"{res['load_after']} after the ingest; a 10^6-iteration Python loop took "
              f"{res['speed'][0]:.0f} ms before the reads and {res['speed'][1]:.0f} ms after "
-             f"(some 50 ms on a quiet desktop: every CPU-bound figure below is inflated by "
-             f"that ratio). Code: {res['revision']}. {res['stored']:,} rows stored at the "
+             f"(some 50 ms on a quiet desktop: every CPU-bound figure below scales with "
+             f"it). Code: {res['revision']}. {res['stored']:,} rows stored at the "
              f"time of the size figures.", "",
              "| size | bytes | bytes per passage |", "|---|---|---|",
              f"| total ({res['size_label']}) | {_mb(s['total'])} | {s['per_row']:,.0f} |"]
