@@ -47,14 +47,15 @@ def _modes(args: argparse.Namespace) -> int:
 
 def _passage(args: argparse.Namespace) -> int:
     from simcore.passage import run_passage
+    from simcore.result_files import plot_displacement, save_histories
 
     config = load_config(args.config)
     result = run_passage(config)
     summary = result.summary()
     if args.save_histories:
-        summary["histories_file"] = str(result.save_histories(args.save_histories))
+        summary["histories_file"] = str(save_histories(result, args.save_histories))
     if args.plot:
-        summary["plot_file"] = str(result.plot(args.plot))
+        summary["plot_file"] = str(plot_displacement(result, args.plot))
     print(json.dumps(summary))
     return 0
 

@@ -2,7 +2,7 @@
 
 A solver is any callable ``(PassageConfig) -> PassageResult``; each train model has one entry in
 :data:`SOLVERS`. Solvers build their bridge side from :mod:`simcore.coupling.bridge_response`
-and their result with :func:`simcore.coupling.common.bridge_result`.
+and their result with :func:`simcore.coupling.common.passage_result`.
 """
 
 from __future__ import annotations

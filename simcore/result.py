@@ -1,8 +1,9 @@
-"""Result of one passage: histories, summary indices (DESIGN.md section 3), saving, plotting.
+"""Result of one passage: histories and summary indices (DESIGN.md section 3).
 
-Every train model's solver fills the same :class:`PassageResult`; vehicle models add their
-indices to ``vehicle_indices``, irregularity statistics to ``irregularity_statistics`` and
-extra histories (e.g. car-body accelerations) to ``extra_histories``.
+Every train model's solver builds the same frozen :class:`PassageResult`
+(:func:`simcore.coupling.common.passage_result`); what a vehicle model adds, its indices,
+irregularity statistics and extra histories (e.g. car-body accelerations), it returns as a
+:class:`VehicleOutput`. Files and plots of a result: :mod:`simcore.result_files`.
 
 The bridge is observed at the mid-span of every span (:class:`ObservationHistories`). The
 ``midspan_*`` histories are those of the governing point of each quantity, the one with the
@@ -13,7 +14,6 @@ the spans; for a single span they are its mid-span's.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -53,7 +53,21 @@ class ObservationHistories:
         return {q: int(np.argmax(self.maxima(q))) for q in OBSERVED}
 
 
-@dataclass
+@dataclass(frozen=True)
+class VehicleOutput:
+    """What a vehicle model adds to a :class:`PassageResult`."""
+
+    #: Vehicle indices, e.g. ``min_wheel_load_n`` [N] (see :attr:`PassageResult.vehicle_indices`).
+    indices: dict[str, float] = field(default_factory=dict)
+    #: Statistics of the track irregularity sample (``irregularity_*_{mean,std}``) [m, rad].
+    irregularity_statistics: dict[str, float] = field(default_factory=dict)
+    #: Wavelength band [m] of the irregularities applied, ``None`` for a smooth track.
+    irregularity_band_m: tuple[float, float] | None = None
+    #: Further named histories, ``(n_steps, ...)`` arrays on the passage's time grid.
+    histories: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
 class PassageResult:
     """Histories and indices of one train passage.
 
@@ -92,7 +106,7 @@ class PassageResult:
     irregularity_statistics: dict[str, float] = field(default_factory=dict)
     #: Wavelength band [m] of the irregularities applied, ``None`` for a smooth track.
     irregularity_band_m: tuple[float, float] | None = None
-    #: Further named histories saved with :meth:`save_histories`.
+    #: Further named histories (part of :meth:`histories`).
     extra_histories: dict[str, np.ndarray] = field(default_factory=dict)
     #: Histories at every observation point (the ``midspan_*`` ones are the governing columns).
     observations: ObservationHistories | None = None
@@ -171,7 +185,8 @@ class PassageResult:
         return bool(self.vehicle_indices.get("min_wheel_load_n", 0.0) < 0.0)
 
     def histories(self) -> dict[str, np.ndarray]:
-        """Every history by name (the arrays :meth:`save_histories` writes).
+        """Every history by name (the arrays :func:`simcore.result_files.save_histories`
+        writes).
 
         A continuous girder adds ``observation_displacement_m`` and
         ``observation_deck_acceleration_m_s2``, ``(n_steps, n_spans)``: every span's mid-span.
@@ -193,38 +208,3 @@ class PassageResult:
             out["observation_deck_acceleration_m_s2"] = self.observations.acceleration_m_s2
         out.update(self.extra_histories)
         return out
-
-    def save_histories(self, path: str | Path) -> Path:
-        """Write :meth:`histories` to a compressed ``.npz`` file; returns the path."""
-        target = Path(path)
-        arrays: dict[str, Any] = dict(self.histories())
-        np.savez_compressed(target, **arrays)
-        return target
-
-    def plot(self, path: str | Path) -> Path:
-        """Mid-span vertical displacement history [mm] to a PNG (every iteration's run, if any).
-
-        Like paper Fig. 3, the iterative solver's successive bridge runs are drawn one above
-        the other, the final one in bold.
-        """
-        from matplotlib.figure import Figure  # object API: no global backend switch
-
-        fig = Figure(figsize=(8, 4))
-        ax = fig.subplots()
-        runs = self.iteration_midspan_displacement_m
-        for i, run in enumerate(runs[:-1] if runs else ()):
-            ax.plot(self.time_s, 1e3 * run, lw=0.8, alpha=0.7, label=f"run {i + 1}")
-        label = f"run {len(runs)} (final)" if runs else "mid-span, girder axis"
-        obs = self.observations
-        if obs is not None and len(obs.names) > 1:
-            label += f", span {obs.spans[obs.governing()['displacement_m']]}"
-        ax.plot(self.time_s, 1e3 * self.midspan_displacement_m, lw=1.6, color="k", label=label)
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("mid-span vertical displacement [mm] (downward +)")
-        ax.set_title(f"{self.config.train.model}, {self.config.speed_kmh:g} km/h")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        target = Path(path)
-        fig.savefig(target, dpi=120)
-        return target

@@ -23,7 +23,6 @@ matrices are :math:`K_{xu} = [K_{ip}\ 0]`, :math:`C_{xu} = [C_{ip}\ -B]`,
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -33,7 +32,7 @@ import scipy.linalg
 from simcore.bridge import BridgeModel
 from simcore.config import PassageConfig
 from simcore.coupling.bridge_response import RailMotion, WheelPaths
-from simcore.coupling.car31_output import car31_info, complete_result
+from simcore.coupling.car31_output import car31_info, vehicle_output
 from simcore.coupling.car31_system import (
     CarResponse,
     PassageSetup,
@@ -41,15 +40,15 @@ from simcore.coupling.car31_system import (
     bridge_inputs,
     car_outputs,
     car_response,
-    global_forces,
     irregularity_inputs,
     point_forces,
     prepare_passage,
 )
+from simcore.coupling.common import PassageContext
 from simcore.coupling.monolithic import solve_monolithic
 from simcore.coupling.staggered import solve_staggered
 from simcore.coupling.vehicle import LATERAL, ROLL, VERTICAL, ContactLoads, InputMatrices
-from simcore.result import PassageResult
+from simcore.result import PassageResult, VehicleOutput
 from simcore.vehicle.car31 import INDEPENDENT
 from simcore.vehicle.train import WHEELSETS_PER_CAR
 
@@ -62,10 +61,14 @@ class Car31Vehicle:
     """The car31 train over its time layout (:func:`prepare_passage`); the state is the
     :class:`CarResponse` of every car on its own window."""
 
-    config: PassageConfig
     setup: PassageSetup
     name: str = field(default="car31", init=False)
     interacts: bool = field(default=True, init=False)
+
+    @property
+    def config(self) -> PassageConfig:
+        """The passage's configuration."""
+        return self.setup.context.config
 
     @property
     def time_s(self) -> np.ndarray:
@@ -90,7 +93,7 @@ class Car31Vehicle:
     @property
     def solver_info(self) -> dict[str, object]:
         """:func:`car31_info`."""
-        return car31_info(self.config, self.setup.basis, self.setup.train)
+        return car31_info(self.setup)
 
     @cached_property
     def _irregularity(self) -> RailInputs:
@@ -121,12 +124,9 @@ class Car31Vehicle:
         return ContactLoads(f.p_left + f.p_right, f.h_left + f.h_right,
                             self.half_gauge_m * (f.p_right - f.p_left))
 
-    def complete(self, result: PassageResult, state: CarResponse) -> None:
-        """:func:`complete_result` of ``state``."""
-        s = self.setup
-        forces = global_forces(state, s.layout, s.train.static_wheel_loads_n)
-        complete_result(result, self.config, s.basis, s.layout, s.train, state, forces,
-                        s.track)
+    def output(self, state: CarResponse) -> VehicleOutput:
+        """:func:`~simcore.coupling.car31_output.vehicle_output` of ``state``."""
+        return vehicle_output(self.setup, state)
 
 
     # the monolithic solver's view: per car 23 DOFs x, inputs u (bounce, roll of wheelsets 1-4)
@@ -257,10 +257,9 @@ def solve_car31_iterative(
     VehicleInstabilityError
         If the linear car is unstable at the speed.
     """
-    start = time.perf_counter()
-    setup = prepare_passage(config, bridge, stiffness_factor)
-    return solve_staggered(config, setup.basis, Car31Vehicle(config, setup),
-                           relaxation=relaxation, start_s=start)
+    context = PassageContext.build(config, bridge)
+    vehicle = Car31Vehicle(prepare_passage(context, stiffness_factor))
+    return solve_staggered(context, vehicle, relaxation=relaxation)
 
 
 def solve_car31_coupled(config: PassageConfig, *, bridge: BridgeModel | None = None
@@ -273,9 +272,8 @@ def solve_car31_coupled(config: PassageConfig, *, bridge: BridgeModel | None = N
     VehicleInstabilityError
         If the linear car is unstable at the speed.
     """
-    start = time.perf_counter()
-    setup = prepare_passage(config, bridge)
-    return solve_monolithic(config, setup.basis, Car31Vehicle(config, setup), start_s=start)
+    context = PassageContext.build(config, bridge)
+    return solve_monolithic(context, Car31Vehicle(prepare_passage(context)))
 
 
 def solve_car31(config: PassageConfig) -> PassageResult:

@@ -20,13 +20,10 @@ import logging
 
 import numpy as np
 
-from simcore.bridge import BridgeModel
-from simcore.config import PassageConfig
-from simcore.coupling.bridge_response import BridgeBasis, lowpass
-from simcore.coupling.car31_system import CarResponse, TimeLayout, WheelForces
-from simcore.irregularity import TrackIrregularity
-from simcore.result import PassageResult
-from simcore.vehicle.train import WHEELSETS_PER_CAR, Train31
+from simcore.coupling.bridge_response import lowpass
+from simcore.coupling.car31_system import CarResponse, PassageSetup, global_forces
+from simcore.result import VehicleOutput
+from simcore.vehicle.train import WHEELSETS_PER_CAR
 
 logger = logging.getLogger(__name__)
 
@@ -44,18 +41,19 @@ def _wheel_indices(p: tuple[np.ndarray, np.ndarray], h: tuple[np.ndarray, np.nda
     return unloading, derail
 
 
-def vehicle_indices(vehicle: CarResponse, p0: np.ndarray, layout: TimeLayout,
-                    bridge: BridgeModel, cutoff_hz: float, wheel_force_cutoff_hz: float | None
-                    ) -> dict[str, float]:
+def vehicle_indices(vehicle: CarResponse, setup: PassageSetup) -> dict[str, float]:
     """Wheel unloading rate, derailment coefficient and car-body accelerations.
 
     Evaluated on every car's own window (approach, bridge, run-out), so the zero-phase filters
     see the whole record of a wheel and no edge of the bridge grid. dP/P and Q/P use the wheel
-    forces low-passed at ``wheel_force_cutoff_hz`` (raw values alongside); ``p0`` is the
-    static wheel load of every wheelset ``(n_wheelsets,)``.
+    forces low-passed at ``solver.wheel_force_cutoff_hz`` (raw values alongside), the car-body
+    accelerations the deck acceleration's filter (``basis.cutoff_hz``).
     """
-    p0_cars = p0.reshape(-1, WHEELSETS_PER_CAR)
-    on_local = bridge.on_bridge(layout.local_x_m)
+    layout, basis = setup.layout, setup.context.basis
+    cutoff_hz = basis.cutoff_hz
+    wheel_force_cutoff_hz = setup.context.config.solver.wheel_force_cutoff_hz
+    p0_cars = setup.train.static_wheel_loads_n.reshape(-1, WHEELSETS_PER_CAR)
+    on_local = basis.bridge.on_bridge(layout.local_x_m)
     # the maxima only look at the steps with a wheelset on the bridge (the filters see all)
     rows = np.flatnonzero(on_local.any(axis=1))
     at = slice(rows[0], rows[-1] + 1) if rows.size else slice(None)
@@ -83,8 +81,9 @@ def vehicle_indices(vehicle: CarResponse, p0: np.ndarray, layout: TimeLayout,
                                           for pk in raw_p))}
 
 
-def car31_info(config: PassageConfig, basis: BridgeBasis, train: Train31) -> dict[str, object]:
+def car31_info(setup: PassageSetup) -> dict[str, object]:
     """Model metadata of a car31 passage for ``PassageResult.solver_info``."""
+    config, basis, train = setup.context.config, setup.context.basis, setup.train
     return {"model": "car31", "n_cars": train.n_cars, "wheelsets": WHEELSETS_PER_CAR
             * train.n_cars, "approach_length_m": config.train.approach_length_m,
             "carbody_acceleration_band_hz": [0.0, basis.band_hz],
@@ -93,25 +92,22 @@ def car31_info(config: PassageConfig, basis: BridgeBasis, train: Train31) -> dic
             "creep_formulation": "paper eq. 5 (no sway-yaw coupling)"}
 
 
-def complete_result(result: PassageResult, config: PassageConfig, basis: BridgeBasis,
-                    layout: TimeLayout, train: Train31, vehicle: CarResponse,
-                    forces: WheelForces, track: TrackIrregularity) -> None:
-    """Add the car31 indices, irregularity statistics and wheel-force and car-body histories
-    to the bridge ``result`` of a car31 passage."""
-    indices = vehicle_indices(vehicle, train.static_wheel_loads_n, layout, basis.bridge,
-                              basis.cutoff_hz,
-                              config.solver.wheel_force_cutoff_hz)
+def vehicle_output(setup: PassageSetup, vehicle: CarResponse) -> VehicleOutput:
+    """The car31 indices, irregularity statistics and wheel-force and car-body histories of a
+    car31 passage."""
+    indices = vehicle_indices(vehicle, setup)
     if indices["min_wheel_load_n"] < 0.0:
         logger.warning("a wheel load drops to %.3g N on the bridge: the wheel would lift off, "
                        "which the linear contact model (wheel follows the rail) ignores",
                        indices["min_wheel_load_n"])
-    result.vehicle_indices.update(indices)
+    irregularity = setup.context.config.irregularity
     band = None
-    if config.irregularity.spectrum != "none":
-        band = (config.irregularity.min_wavelength_m, config.irregularity.max_wavelength_m)
-    result.irregularity_band_m = band
-    result.irregularity_statistics.update(track.statistics())
-    result.extra_histories.update({
-        "wheel_load_left_n": forces.p_left, "wheel_load_right_n": forces.p_right,
-        "wheel_lateral_left_n": forces.h_left, "wheel_lateral_right_n": forces.h_right,
-        "carbody_floor_acceleration_m_s2": vehicle.floor})
+    if irregularity.spectrum != "none":
+        band = (irregularity.min_wavelength_m, irregularity.max_wavelength_m)
+    forces = global_forces(vehicle, setup.layout, setup.train.static_wheel_loads_n)
+    return VehicleOutput(
+        indices=indices, irregularity_statistics=setup.track.statistics(),
+        irregularity_band_m=band, histories={
+            "wheel_load_left_n": forces.p_left, "wheel_load_right_n": forces.p_right,
+            "wheel_lateral_left_n": forces.h_left, "wheel_lateral_right_n": forces.h_right,
+            "carbody_floor_acceleration_m_s2": vehicle.floor})

@@ -30,16 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simcore.bridge import BridgeModel
 from simcore.config import PassageConfig
-from simcore.coupling.bridge_response import (
-    BridgeBasis,
-    RailMotion,
-    WheelPaths,
-    select_basis,
-    wheel_paths,
-)
-from simcore.coupling.common import default_tail_s
+from simcore.coupling.bridge_response import RailMotion, WheelPaths, wheel_paths
+from simcore.coupling.common import PassageContext, default_tail_s
 from simcore.irregularity import CHANNELS, TrackIrregularity, generate_irregularity
 from simcore.newmark import newmark_lti
 from simcore.vehicle.car31 import LATERAL, VERTICAL, Car31
@@ -339,27 +332,28 @@ def sample_track(config: PassageConfig, layout: TimeLayout) -> TrackIrregularity
 class PassageSetup:
     """What both car31 solvers build before they integrate anything."""
 
-    basis: BridgeBasis
+    context: PassageContext
     train: Train31
     layout: TimeLayout
     track: TrackIrregularity
     paths: WheelPaths
 
 
-def prepare_passage(config: PassageConfig, bridge: BridgeModel | None = None,
-                    stiffness_factor: float = 1.0) -> PassageSetup:
-    """Bridge basis, train (stability checked), time layout, track sample and wheel paths.
+def prepare_passage(context: PassageContext, stiffness_factor: float = 1.0) -> PassageSetup:
+    """Train (stability checked), time layout, track sample and wheel paths of the passage.
+
+    ``stiffness_factor`` multiplies every suspension stiffness.
 
     Raises
     ------
     VehicleInstabilityError
         If a linear car is unstable at the speed.
     """
+    config, basis = context.config, context.basis
     v = config.speed_m_s
-    basis = select_basis(bridge or BridgeModel(config.bridge), config.solver.n_modes)
     train = Train31.from_config(config.train, v, stiffness_factor)
     for car in set(train.cars):
         check_stability(car.params, v)
     layout = time_layout(config, train, config.solver.dt_s, default_tail_s(basis))
     track = sample_track(config, layout)
-    return PassageSetup(basis, train, layout, track, wheel_paths(basis, layout.x_m))
+    return PassageSetup(context, train, layout, track, wheel_paths(basis, layout.x_m))

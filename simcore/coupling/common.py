@@ -1,13 +1,37 @@
-"""Pieces every passage solver shares: the time grid and the :class:`PassageResult` builder."""
+"""Pieces every passage solver shares: the :class:`PassageContext`, the time grid and the
+:class:`PassageResult` builder."""
 
 from __future__ import annotations
 
+import time
+from dataclasses import dataclass
+
 import numpy as np
 
+from simcore.bridge import BridgeModel
 from simcore.config import PassageConfig
-from simcore.coupling.bridge_response import BridgeBasis, observation_histories
+from simcore.coupling.bridge_response import BridgeBasis, observation_histories, select_basis
 from simcore.newmark import NewmarkResult
-from simcore.result import PassageResult
+from simcore.result import PassageResult, VehicleOutput
+
+
+@dataclass(frozen=True)
+class PassageContext:
+    """What every part of one passage shares: its configuration, the bridge's generalised
+    coordinates and when it started."""
+
+    config: PassageConfig
+    basis: BridgeBasis
+    start_s: float  #: ``time.perf_counter()`` at the start of the passage [s]
+
+    @classmethod
+    def build(cls, config: PassageConfig, bridge: BridgeModel | None = None
+              ) -> PassageContext:
+        """The context of a passage starting now; ``bridge`` is a prebuilt bridge for
+        ``config.bridge`` (built if omitted)."""
+        start = time.perf_counter()
+        basis = select_basis(bridge or BridgeModel(config.bridge), config.solver.n_modes)
+        return cls(config, basis, start)
 
 
 def passage_time_s(
@@ -44,31 +68,32 @@ def frequencies_by_kind(basis: BridgeBasis) -> dict[str, list[float]]:
     return modes.by_kind()
 
 
-def bridge_result(
-    config: PassageConfig,
-    basis: BridgeBasis,
+def passage_result(
+    context: PassageContext,
     response: NewmarkResult,
-    time_s: np.ndarray,
+    vehicle: VehicleOutput,
     *,
-    converged: bool,
+    time_s: np.ndarray,
+    wheel_forces_n: np.ndarray,
     iterations: int,
-    wall_time_s: float,
     residuals: tuple[float, ...] = (),
     iteration_histories: tuple[np.ndarray, ...] = (),
-    wheel_forces_n: np.ndarray | None = None,
-    solver_info: dict[str, object] | None = None,
+    solver_info: dict[str, object],
 ) -> PassageResult:
-    """A :class:`PassageResult` with the bridge histories of ``response`` filled in.
+    """The converged :class:`PassageResult`: the bridge histories of ``response`` and what the
+    vehicle model adds; ``wall_time_s`` runs from ``context.start_s`` until now.
 
     ``iteration_histories`` are the :func:`observation_displacement` of every bridge run,
     ``(n_steps, n_points)``; the result keeps the column of the point that governs the final
     displacement, like its ``midspan_*`` histories (each the column of its governing point).
+    ``solver_info`` is added to the basis metadata (:func:`basis_info`).
     """
+    config, basis = context.config, context.basis
     obs = observation_histories(basis, response,
                                 eccentricity_m=config.bridge.track_eccentricity_m)
     at = obs.governing()
     info = basis_info(basis, response)
-    info.update(solver_info or {})
+    info.update(solver_info)
     return PassageResult(
         config=config,
         time_s=time_s,
@@ -79,14 +104,18 @@ def bridge_result(
         deck_acceleration_m_s2=obs.acceleration_m_s2[:, at["acceleration_m_s2"]],
         band_hz=basis.band_hz,
         cutoff_hz=basis.cutoff_hz,
-        converged=converged,
+        converged=True,
         iterations=iterations,
-        wall_time_s=wall_time_s,
+        wall_time_s=time.perf_counter() - context.start_s,
         residuals=residuals,
         iteration_midspan_displacement_m=tuple(run[:, at["displacement_m"]]
                                                for run in iteration_histories),
         wheel_forces_n=wheel_forces_n,
         frequencies_hz=frequencies_by_kind(basis),
         solver_info=info,
+        vehicle_indices=vehicle.indices,
+        irregularity_statistics=vehicle.irregularity_statistics,
+        irregularity_band_m=vehicle.irregularity_band_m,
+        extra_histories=vehicle.histories,
         observations=obs,
     )

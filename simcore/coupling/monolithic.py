@@ -35,20 +35,17 @@ is the system derived in docs/physics.md ("Solvers"), for the sprung mass the on
 
 from __future__ import annotations
 
-import time
 from typing import TypeVar
 
 import numpy as np
 import scipy.linalg
 
-from simcore.config import PassageConfig
 from simcore.coupling.bridge_response import (
-    BridgeBasis,
     WheelPaths,
     observation_displacement,
     rail_motion,
 )
-from simcore.coupling.common import bridge_result
+from simcore.coupling.common import PassageContext, passage_result
 from simcore.coupling.vehicle import CoupledVehicle, InputMatrices
 from simcore.newmark import NewmarkResult, NewmarkStepper
 from simcore.result import PassageResult
@@ -100,15 +97,11 @@ MAX_BATCH = 4_000_000
 CHUNK_STEPS = 32
 
 
-def solve_monolithic(config: PassageConfig, basis: BridgeBasis,
-                     vehicle: CoupledVehicle[State], *, start_s: float | None = None
+def solve_monolithic(context: PassageContext, vehicle: CoupledVehicle[State]
                      ) -> PassageResult:
-    """Monolithic Newmark solution of the passage of ``vehicle`` (module doc; no iteration:
-    ``iterations = 1``).
-
-    ``start_s`` is ``time.perf_counter()`` at the start of the passage (now if omitted).
-    """
-    start = time.perf_counter() if start_s is None else start_s
+    """Monolithic Newmark solution of the passage of ``vehicle`` over ``context.basis``
+    (module doc; no iteration: ``iterations = 1``)."""
+    config, basis = context.config, context.basis
     sc = config.solver
     v = config.speed_m_s
     e, h = config.bridge.track_eccentricity_m, config.bridge.rail_height_above_shear_centre_m
@@ -173,11 +166,8 @@ def solve_monolithic(config: PassageConfig, basis: BridgeBasis,
                              sc.newmark_beta, sc.newmark_gamma, "coupled-step-loop")
     rail = rail_motion(paths, response, v, eccentricity_m=e, rail_height_m=h)
     state = vehicle.coupled_state(u[:, xs], ud[:, xs], ua[:, xs], rail)
-    result = bridge_result(
-        config, basis, response, vehicle.time_s, converged=True, iterations=1,
-        wall_time_s=time.perf_counter() - start,
+    return passage_result(
+        context, response, vehicle.output(state), time_s=vehicle.time_s,
+        wheel_forces_n=paths.grid(vehicle.loads(state).vertical_n), iterations=1,
         iteration_histories=(observation_displacement(basis, response),),
-        wheel_forces_n=paths.grid(vehicle.loads(state).vertical_n),
         solver_info={**vehicle.solver_info, "method": "coupled", "system_size": size})
-    vehicle.complete(result, state)
-    return result

@@ -6,24 +6,17 @@ depend on the rail motion: the staggered coupling makes one bridge run.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from simcore.bridge import BridgeModel
 from simcore.config import PassageConfig
-from simcore.coupling.bridge_response import (
-    BridgeBasis,
-    RailMotion,
-    WheelPaths,
-    select_basis,
-    wheel_paths,
-)
-from simcore.coupling.common import default_tail_s, passage_time_s
+from simcore.coupling.bridge_response import RailMotion, WheelPaths, wheel_paths
+from simcore.coupling.common import PassageContext, default_tail_s, passage_time_s
 from simcore.coupling.staggered import solve_staggered
 from simcore.coupling.vehicle import ContactLoads
-from simcore.result import PassageResult
+from simcore.result import PassageResult, VehicleOutput
 from simcore.vehicle.axles import axle_layout
 
 
@@ -42,9 +35,10 @@ class MovingForces:
     interacts: bool = field(default=False, init=False)
 
     @classmethod
-    def build(cls, config: PassageConfig, basis: BridgeBasis) -> MovingForces:
+    def build(cls, context: PassageContext) -> MovingForces:
         """Axle layout, time grid (until one first-vertical period after the last axle left)
-        and axle paths of ``config.train``."""
+        and axle paths of ``context.config.train``."""
+        config, basis = context.config, context.basis
         positions, loads = axle_layout(config.train)
         speed = config.speed_m_s
         t = passage_time_s(basis.bridge.length_m, speed, float(positions[-1]), config.solver.dt_s,
@@ -69,8 +63,9 @@ class MovingForces:
         """Vertical axle loads at the on-bridge points."""
         return ContactLoads(state[self.paths.wheel_index])
 
-    def complete(self, result: PassageResult, state: np.ndarray) -> None:
+    def output(self, state: np.ndarray) -> VehicleOutput:
         """Nothing to add: moving forces have no vehicle indices."""
+        return VehicleOutput()
 
 
 def solve_moving_force(config: PassageConfig, *, bridge: BridgeModel | None = None
@@ -80,6 +75,5 @@ def solve_moving_force(config: PassageConfig, *, bridge: BridgeModel | None = No
     The loads act on the track at ``bridge.track_eccentricity_m``. No iteration is needed:
     ``converged`` is true and ``iterations`` is 1.
     """
-    start = time.perf_counter()
-    basis = select_basis(bridge or BridgeModel(config.bridge), config.solver.n_modes)
-    return solve_staggered(config, basis, MovingForces.build(config, basis), start_s=start)
+    context = PassageContext.build(config, bridge)
+    return solve_staggered(context, MovingForces.build(context))

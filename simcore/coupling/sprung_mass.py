@@ -24,26 +24,19 @@ the iteration tolerance.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from simcore.bridge import BridgeModel
 from simcore.config import PassageConfig
-from simcore.coupling.bridge_response import (
-    BridgeBasis,
-    RailMotion,
-    WheelPaths,
-    select_basis,
-    wheel_paths,
-)
-from simcore.coupling.common import default_tail_s, passage_time_s
+from simcore.coupling.bridge_response import RailMotion, WheelPaths, wheel_paths
+from simcore.coupling.common import PassageContext, default_tail_s, passage_time_s
 from simcore.coupling.monolithic import solve_monolithic
 from simcore.coupling.staggered import solve_staggered
 from simcore.coupling.vehicle import VERTICAL, ContactLoads, InputMatrices
 from simcore.newmark import newmark_modal
-from simcore.result import PassageResult
+from simcore.result import PassageResult, VehicleOutput
 from simcore.vehicle.sprung_mass import SprungMass
 
 
@@ -64,8 +57,9 @@ class SprungMassVehicle:
     interacts: bool = field(default=True, init=False)
 
     @classmethod
-    def build(cls, config: PassageConfig, basis: BridgeBasis) -> SprungMassVehicle:
+    def build(cls, context: PassageContext) -> SprungMassVehicle:
         """Time grid (until one first-vertical period after the mass left) and contact path."""
+        config, basis = context.config, context.basis
         t = passage_time_s(basis.bridge.length_m, config.speed_m_s, 0.0, config.solver.dt_s,
                            tail_s=default_tail_s(basis))
         paths = wheel_paths(basis, config.speed_m_s * t[:, None])
@@ -104,10 +98,9 @@ class SprungMassVehicle:
         """Vertical contact force at the on-bridge points."""
         return ContactLoads(state.reshape(-1)[self.paths.flat_index])
 
-    def complete(self, result: PassageResult, state: np.ndarray) -> None:
+    def output(self, state: np.ndarray) -> VehicleOutput:
         """Vehicle acceleration and smallest contact force (:func:`_vehicle_indices`)."""
-        result.vehicle_indices.update(_vehicle_indices(self.mass, state[:, 0],
-                                                       self.paths.on[:, 0]))
+        return VehicleOutput(_vehicle_indices(self.mass, state[:, 0], self.paths.on[:, 0]))
 
     # the monolithic solver's view: one DOF z, one vertical input channel r
     n_dofs: int = field(default=1, init=False)
@@ -144,10 +137,6 @@ class SprungMassVehicle:
         return self.mass.contact_force_n(x, x_dot, r, r_d)
 
 
-def _basis(config: PassageConfig, bridge: BridgeModel | None) -> BridgeBasis:
-    return select_basis(bridge or BridgeModel(config.bridge), config.solver.n_modes)
-
-
 def solve_sprung_mass(config: PassageConfig, *, bridge: BridgeModel | None = None
                       ) -> PassageResult:
     """Dispatch on ``config.solver.method`` (``"iterative"`` or ``"coupled"``)."""
@@ -165,10 +154,8 @@ def solve_sprung_mass_iterative(config: PassageConfig, *, bridge: BridgeModel | 
     ConvergenceError
         If ``solver.max_iterations`` bridge runs do not reach ``solver.tolerance``.
     """
-    start = time.perf_counter()
-    basis = _basis(config, bridge)
-    return solve_staggered(config, basis, SprungMassVehicle.build(config, basis),
-                           start_s=start)
+    context = PassageContext.build(config, bridge)
+    return solve_staggered(context, SprungMassVehicle.build(context))
 
 
 def _vehicle_indices(vehicle: SprungMass, contact_n: np.ndarray, on: np.ndarray
@@ -187,7 +174,5 @@ def solve_sprung_mass_coupled(config: PassageConfig, *, bridge: BridgeModel | No
                               ) -> PassageResult:
     """Monolithic Newmark solution of bridge and sprung mass with time-varying coupling
     (:func:`simcore.coupling.monolithic.solve_monolithic`)."""
-    start = time.perf_counter()
-    basis = _basis(config, bridge)
-    return solve_monolithic(config, basis, SprungMassVehicle.build(config, basis),
-                            start_s=start)
+    context = PassageContext.build(config, bridge)
+    return solve_monolithic(context, SprungMassVehicle.build(context))

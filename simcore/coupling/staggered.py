@@ -33,20 +33,17 @@ r"""The staggered (iterative) train-bridge coupling of paper 2.4, for any
 
 from __future__ import annotations
 
-import time
 from typing import TypeVar
 
 import numpy as np
 
-from simcore.config import PassageConfig
 from simcore.coupling.bridge_response import (
-    BridgeBasis,
     WheelPaths,
     integrate_bridge,
     observation_displacement,
     rail_motion,
 )
-from simcore.coupling.common import bridge_result
+from simcore.coupling.common import PassageContext, passage_result
 from simcore.coupling.vehicle import ContactLoads, RailVehicle
 from simcore.errors import ConvergenceError
 from simcore.result import PassageResult
@@ -94,30 +91,20 @@ def load_change(new: np.ndarray, old: np.ndarray, paths: WheelPaths, static_n: n
     return float(np.max(change / np.maximum(dynamic, floor[:, wheel][..., order][..., first])))
 
 
-def solve_staggered(
-    config: PassageConfig,
-    basis: BridgeBasis,
-    vehicle: RailVehicle[State],
-    *,
-    relaxation: float = 1.0,
-    start_s: float | None = None,
-) -> PassageResult:
+def solve_staggered(context: PassageContext, vehicle: RailVehicle[State], *,
+                    relaxation: float = 1.0) -> PassageResult:
     r"""Staggered solution of the passage of ``vehicle`` (module doc).
 
     Parameters
     ----------
-    config : PassageConfig
-        Speed, track geometry on the bridge and solver settings.
-    basis : BridgeBasis
-        The bridge's generalised coordinates (those of ``vehicle.paths``).
+    context : PassageContext
+        Configuration (speed, track geometry on the bridge, solver settings) and the bridge's
+        generalised coordinates (those of ``vehicle.paths``).
     vehicle : RailVehicle
         The vehicle model over the passage's time grid.
     relaxation : float
         Under-relaxation :math:`\omega \in (0, 1]` of the loads passed to the bridge,
         :math:`F \leftarrow \omega F^{(i)} + (1-\omega) F^{(i-1)}`.
-    start_s : float, optional
-        ``time.perf_counter()`` at the start of the passage (for ``wall_time_s``); now if
-        omitted.
 
     Raises
     ------
@@ -128,7 +115,7 @@ def solve_staggered(
     """
     if not 0.0 < relaxation <= 1.0:
         raise ValueError(f"relaxation must be in (0, 1], got {relaxation}")
-    start = time.perf_counter() if start_s is None else start_s
+    config, basis = context.config, context.basis
     sc = config.solver
     e, h = config.bridge.track_eccentricity_m, config.bridge.rail_height_above_shear_centre_m
     paths = vehicle.paths
@@ -167,10 +154,8 @@ def solve_staggered(
     info = dict(vehicle.solver_info)
     if vehicle.interacts:
         info.update({"method": "iterative", "relaxation": relaxation})
-    result = bridge_result(
-        config, basis, response, vehicle.time_s, converged=True, iterations=len(runs),
-        wall_time_s=time.perf_counter() - start, residuals=tuple(residuals),
-        iteration_histories=tuple(runs) if vehicle.interacts else (),
-        wheel_forces_n=paths.grid(loads.vertical_n), solver_info=info)
-    vehicle.complete(result, state)
-    return result
+    return passage_result(
+        context, response, vehicle.output(state), time_s=vehicle.time_s,
+        wheel_forces_n=paths.grid(loads.vertical_n), iterations=len(runs),
+        residuals=tuple(residuals), iteration_histories=tuple(runs) if vehicle.interacts else (),
+        solver_info=info)

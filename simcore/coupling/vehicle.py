@@ -7,7 +7,7 @@ the track irregularity on a rigid bridge (:meth:`RailVehicle.rigid_state`) plus,
 superposition, the response to the bridge motion under the contacts
 (:meth:`RailVehicle.moved_state`). The staggered iteration
 (:func:`simcore.coupling.staggered.solve_staggered`) works on this protocol alone; each model
-adds its own indices to the result (:meth:`RailVehicle.complete`).
+gives what it adds to the result, its indices and histories (:meth:`RailVehicle.output`).
 
 Implementations: :class:`simcore.coupling.moving_force.MovingForces` (constant axle loads, no
 interaction), :class:`simcore.coupling.sprung_mass.SprungMassVehicle` and
@@ -27,7 +27,7 @@ from simcore.coupling.bridge_response import (
     WheelPaths,
     generalized_force,
 )
-from simcore.result import PassageResult
+from simcore.result import VehicleOutput
 
 State = TypeVar("State")
 
@@ -136,8 +136,8 @@ class RailVehicle(Protocol[State]):
         """Loads on the track at the on-bridge points of :attr:`paths`."""
         ...
 
-    def complete(self, result: PassageResult, state: State) -> None:
-        """Add the model's indices and histories of ``state`` to ``result``."""
+    def output(self, state: State) -> VehicleOutput:
+        """The model's indices and histories of ``state``, for the passage result."""
         ...
 
 

@@ -2,14 +2,14 @@
 load components, relaxation and the residual against hand values, and the loops reused by a
 vehicle written here."""
 
-from dataclasses import dataclass, field
+from dataclasses import FrozenInstanceError, dataclass, field
 
 import numpy as np
 import pytest
 
-from simcore.bridge import BridgeModel
 from simcore.config import PassageConfig
-from simcore.coupling.bridge_response import WheelPaths, select_basis
+from simcore.coupling.bridge_response import WheelPaths
+from simcore.coupling.common import PassageContext
 from simcore.coupling.moving_force import MovingForces, solve_moving_force
 from simcore.coupling.staggered import DYNAMIC_FORCE_FLOOR, load_change, solve_staggered
 from simcore.coupling.vehicle import ContactLoads
@@ -67,10 +67,10 @@ class _FeelingForces(MovingForces):
 
 def test_the_staggered_loop_runs_any_vehicle():
     config = PassageConfig.model_validate({"train": {"model": "moving_force", "n_cars": 2}})
-    basis = select_basis(BridgeModel(config.bridge), config.solver.n_modes)
-    base = MovingForces.build(config, basis)
+    context = PassageContext.build(config)
+    base = MovingForces.build(context)
     vehicle = _FeelingForces(base.time_s, base.paths, base.static_loads_n, base.half_gauge_m)
-    iterated = solve_staggered(config, basis, vehicle)
+    iterated = solve_staggered(context, vehicle)
     plain = solve_moving_force(config)
     assert plain.iterations == 1 and plain.residuals == (), "moving forces: one bridge run"
     assert iterated.iterations == 2 and iterated.residuals == (0.0,), (
@@ -78,4 +78,10 @@ def test_the_staggered_loop_runs_any_vehicle():
     np.testing.assert_array_equal(iterated.midspan_displacement_m, plain.midspan_displacement_m,
                                   err_msg="same loads, same bridge run")
     with pytest.raises(ValueError, match="relaxation"):
-        solve_staggered(config, basis, vehicle, relaxation=0.0)
+        solve_staggered(context, vehicle, relaxation=0.0)
+
+
+def test_the_result_is_frozen():
+    result = solve_moving_force(PassageConfig.model_validate({"train": {"model": "moving_force"}}))
+    with pytest.raises(FrozenInstanceError):
+        result.iterations = 2  # type: ignore[misc]
