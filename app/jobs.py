@@ -62,7 +62,7 @@ class JobRunner:
     Parameters
     ----------
     target
-        ``"module:function"`` with the signature of ``simcore.pipeline.retrain``.
+        ``"module:function"`` with the signature of ``simcore.retrain.retrain``.
     database_url
         Where the worker writes progress.
     max_workers

@@ -85,9 +85,9 @@ class Settings(BaseSettings):
         default=6.0, gt=0.0, le=100.0, description="CUSUM alarm threshold h, in units of z."
     )
     retrain_target: str = Field(
-        default="simcore.pipeline:retrain",
+        default="simcore.retrain:retrain",
         description="'module:function' run in the retrain worker process (signature of "
-        "simcore.pipeline.retrain).",
+        "simcore.retrain.retrain).",
     )
     retrain_dask_scheduler: str | None = Field(
         default=None,

@@ -72,7 +72,7 @@ def die_with_parent(parent_pid: int) -> None:
 
 
 def resolve_target(target: str) -> Callable[..., Path]:
-    """Import ``"module:function"`` (e.g. ``simcore.pipeline:retrain``)."""
+    """Import ``"module:function"`` (e.g. ``simcore.retrain:retrain``)."""
     module, _, name = target.partition(":")
     fn = getattr(importlib.import_module(module), name)
     if not callable(fn):
@@ -118,7 +118,7 @@ def run_job(
     raised simcore's ``GateRejected``) or ``("error", message)`` through ``conn``; every
     exception, including one opening the database, ends as ``"error"``. A worker that dies
     sends nothing; the runner reports its exit code. The target has the signature of
-    ``simcore.pipeline.retrain``.
+    ``simcore.retrain.retrain``.
     """
     die_with_parent(parent_pid)
     engine = None

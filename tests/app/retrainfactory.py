@@ -1,6 +1,6 @@
 """Retrain worker targets for the tests, injected through ``Settings.retrain_target``.
 
-Every target has the signature of ``simcore.pipeline.retrain`` (the keyword arguments the
+Every target has the signature of ``simcore.retrain.retrain`` (the keyword arguments the
 service passes) and runs in the spawned worker process, so simcore is imported lazily.
 
 - :func:`retrain_small` builds a small real model (``tests.app.modelfactory.build_model``)
@@ -14,7 +14,7 @@ service passes) and runs in the spawned worker process, so simcore is imported l
   40 passages of the committed car31 campaign, checked by simcore's REAL activation gate on
   the committed 300-passage fresh set against the bridge's active model; it raises
   ``GateRejected`` (40 passages cannot earn activation) and writes nothing;
-- :func:`retrain_cheap` is ``simcore.pipeline.retrain`` itself with cheap passages (a
+- :func:`retrain_cheap` is ``simcore.retrain.retrain`` itself with cheap passages (a
   moving-force 2-car train, dt 2 ms, 4 modes) on one core, or on a Dask cluster;
 - :func:`retrain_long` runs a real campaign of 10 000 cheap passages on a pool of 2 processes
   (minutes), for tests that stop or kill the service while it runs;
@@ -156,9 +156,9 @@ def retrain_tiny(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: i
 def retrain_cheap(bridge_id: str, bridge: dict[str, Any], plan: str, n_samples: int, seed: int,
                   models_dir: Path, version: str, progress: Progress = None,
                   active_model_dir: Path | None = None, scheduler: str | None = None) -> Path:
-    """``simcore.pipeline.retrain`` with the service's arguments, cheap passages, one core
+    """``simcore.retrain.retrain`` with the service's arguments, cheap passages, one core
     (or the Dask cluster at ``scheduler``)."""
-    from simcore.pipeline import retrain
+    from simcore.retrain import retrain
 
     return retrain(bridge_id, bridge, plan, n_samples, seed, models_dir, version,
                    progress=progress, workers=1, scheduler=scheduler,

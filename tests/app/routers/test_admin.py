@@ -244,10 +244,10 @@ def dask_cluster() -> Iterator[Any]:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("backend", ["sqlite"], indirect=True)  # the jobs: on both elsewhere
-def test_retrain_through_simcore_pipeline_on_a_dask_cluster(
+def test_retrain_through_simcore_retrain_on_a_dask_cluster(
     make_settings: Callable[..., Settings], dask_cluster: Any,
 ) -> None:
-    """The real ``simcore.pipeline.retrain`` on cheap passages, its campaigns on the Dask
+    """The real ``simcore.retrain.retrain`` on cheap passages, its campaigns on the Dask
     cluster named by RETRAIN_DASK_SCHEDULER: the bridge's full inspected definition is
     simulated, the gate passes, the new version is activated."""
     with app_with(make_settings, "retrain_cheap",

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from simcore import pipeline
+from simcore import retrain
 from simcore.cli import main
 from simcore.surrogate.gate import DEFAULT_THRESHOLDS, GateRejected
 from tests.surrogate.conftest import CHEAP_BASE
@@ -15,7 +15,7 @@ def test_retrain_exports_a_gated_version_and_refuses_a_worse_one(tmp_path) -> No
     campaigns rejects the candidate and writes nothing (one test: the second retrain resumes
     the first one's campaigns instead of simulating 140 passages again)."""
     seen: list[float] = []
-    target = pipeline.retrain(
+    target = retrain.retrain(
         "b1", {"span_m": 20.0}, "table3", 100, 4, tmp_path, "2",
         progress=lambda f, m: seen.append(f), workers=1, base_config=CHEAP_BASE,
     )
@@ -24,21 +24,21 @@ def test_retrain_exports_a_gated_version_and_refuses_a_worse_one(tmp_path) -> No
     assert card["bridge"]["span_m"] == 20.0, "the requested bridge was simulated"
     assert card["dataset"]["plan"] == "table3" and card["version"] == "2"
     assert card["gate"]["passed"] and card["gate"]["reasons"] == [], card["gate"]
-    assert card["gate"]["validation"]["n_samples"] == pipeline.validation_size(100) == 40
+    assert card["gate"]["validation"]["n_samples"] == retrain.validation_size(100) == 40
     assert card["gate"]["validation"]["seed"] != card["dataset"]["seed"], "independent seeds"
     assert seen == sorted(seen) and seen[-1] == 1.0, "progress rises to 1"
     with pytest.raises(FileExistsError):
-        pipeline.retrain("b1", {}, "table3", 100, 4, tmp_path, "2", workers=1)
+        retrain.retrain("b1", {}, "table3", 100, 4, tmp_path, "2", workers=1)
     with pytest.raises(ValueError, match="plan"):
-        pipeline.retrain("b1", {}, "grid", 100, 4, tmp_path, "3", workers=1)
-    with pytest.raises(ValueError, match=f">= {pipeline.MIN_RETRAIN_SAMPLES}"):
-        pipeline.retrain("b1", {}, "table3", 12, 4, tmp_path, "3", workers=1)
+        retrain.retrain("b1", {}, "grid", 100, 4, tmp_path, "3", workers=1)
+    with pytest.raises(ValueError, match=f">= {retrain.MIN_RETRAIN_SAMPLES}"):
+        retrain.retrain("b1", {}, "table3", 12, 4, tmp_path, "3", workers=1)
 
     # Same data (the kept campaigns are resumed, not simulated again), but a candidate whose
     # validation error must beat an impossible bar.
     strict = DEFAULT_THRESHOLDS.model_copy(update={"max_displacement_mean_abs_rel_error": 1e-9})
     with pytest.raises(GateRejected) as caught:
-        pipeline.retrain("b1", {"span_m": 20.0}, "table3", 100, 4, tmp_path, "5", workers=1,
+        retrain.retrain("b1", {"span_m": 20.0}, "table3", 100, 4, tmp_path, "5", workers=1,
                          base_config=CHEAP_BASE, thresholds=strict)
     result = caught.value.result
     assert not result.passed and "displacement error" in result.reasons[0], result.reasons
@@ -68,11 +68,11 @@ def test_cli_train_then_export(tmp_path, small_dataset, capsys) -> None:
 
 def test_retrain_plans_are_centred_on_the_inspection_state() -> None:
     inspected = {"elastic_modulus_pa": 2.8e10, "damping_ratio": 0.012}
-    envelope = pipeline.centred_plan("envelope", 10, 0, inspected).envelope
+    envelope = retrain.centred_plan("envelope", 10, 0, inspected).envelope
     low, high = envelope["elastic_modulus_pa"]
     assert low < 2.8e10 < high and abs((low + high) / 2 / 2.8e10 - 1) < 0.01, envelope
     assert envelope["damping_ratio"][0] < 0.012 < envelope["damping_ratio"][1]
-    table3 = pipeline.centred_plan("table3", 10, 0, inspected).distributions()
+    table3 = retrain.centred_plan("table3", 10, 0, inspected).distributions()
     assert table3["elastic_modulus_pa"] == ("normal", 2.8e10, 2.76e9), "E ~ N(inspected, 2.76)"
     assert table3["damping_ratio"][1] == 0.012, "damping centred on the inspected value"
-    assert pipeline.centred_plan("table3", 10, 0, {}).distributions()["damping_ratio"][1] == 0.02
+    assert retrain.centred_plan("table3", 10, 0, {}).distributions()["damping_ratio"][1] == 0.02

@@ -1,5 +1,5 @@
-"""Retrain pipeline the service calls: campaign -> validation campaign -> training -> gate ->
-atomic export.
+"""The retrain entry point the service calls: campaign -> validation campaign -> training ->
+gate -> atomic export.
 
 A retrain earns activation: the candidate is measured on a second campaign with independent
 seeds, against the thresholds of :mod:`simcore.surrogate.gate` and against the active model on
