@@ -33,8 +33,8 @@ import numpy as np
 from simcore.config import PassageConfig
 from simcore.coupling.bridge_response import RailMotion, WheelPaths, wheel_paths
 from simcore.coupling.common import PassageContext, default_tail_s
-from simcore.irregularity import CHANNELS, TrackIrregularity, generate_irregularity
 from simcore.newmark import newmark_lti
+from simcore.track.irregularity import CHANNELS, TrackIrregularity, generate_irregularity
 from simcore.vehicle.car31 import LATERAL, VERTICAL, Car31
 from simcore.vehicle.stability import check_stability
 from simcore.vehicle.train import WHEELSETS_PER_CAR, Train31

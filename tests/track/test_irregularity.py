@@ -5,7 +5,7 @@ import pytest
 import scipy.signal
 
 from simcore.config import IrregularityConfig
-from simcore.irregularity import COMPONENTS, SPECTRA, band_variance, generate_irregularity
+from simcore.track.irregularity import COMPONENTS, SPECTRA, band_variance, generate_irregularity
 
 #: Column of each component's values in TrackIrregularity.grid.
 COLUMN = {"vertical": 0, "alignment": 3, "cross_level": 5, "gauge": 8}

@@ -1,0 +1,1 @@
+"""The track: its irregularity samples (spectra, generation, statistics)."""
