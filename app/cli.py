@@ -8,7 +8,6 @@ import sys
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
-from sqlalchemy import func, select
 from sqlalchemy.engine import make_url
 
 from app.settings import Settings, get_settings
@@ -32,7 +31,7 @@ def _register(settings: Settings) -> tuple[dict[str, object], int]:
     summary names the directory looked at instead.
     """
     from app.main import bootstrap
-    from app.orm import ModelRow
+    from app.repositories import models as model_repo
 
     models_dir = settings.models_dir.resolve()
     cards = sorted(models_dir.glob("*/*/card.json")) if models_dir.is_dir() else []
@@ -49,7 +48,7 @@ def _register(settings: Settings) -> tuple[dict[str, object], int]:
                 "MODELS_DIR, or run from the repository root)"}, NOTHING_TO_SERVE
     rt = bootstrap(settings)
     with rt.sessions() as session:
-        registered = session.scalar(select(func.count()).select_from(ModelRow)) or 0
+        registered = model_repo.count(session)
     active = {b: m.active_model_version for b, m in sorted(rt.bridges.items())}
     rt.engine.dispose()
     summary: dict[str, object] = {

@@ -17,23 +17,24 @@ response reports
 
 and the verdict is decided on :math:`y_k / \\text{limit}` of every criterion. Inputs outside
 the card's feature ranges (the validated domain) give the verdict ``unknown``, never ``pass``.
+
+The evaluation works on plain values (:class:`BridgeCriteria`, :class:`PassageInputs`,
+:class:`Response`); the passage service converts from and to the API schemas.
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy import special
 
 from app.errors import InvalidInput, OutOfDomain
-from app.limits import limit_basis_for
-from app.monitoring.residuals import standardised_residual
-from app.schemas.bridges import BridgeOut, SensorNoise
-from app.schemas.passages import PassageIn, ResponseValue
+from app.monitoring.residuals import SensorNoise, standardised_residual
 from app.surrogate import Prediction, Surrogate
 from app.vocab import Verdict
 
@@ -41,22 +42,53 @@ from app.vocab import Verdict
 Z_95 = float(special.ndtri(0.95))
 
 
-def limit_for(output: str, bridge: BridgeOut) -> float | None:
-    """Code limit of ``output`` on ``bridge`` in the output's unit; ``None`` if none applies.
+@dataclass(frozen=True)
+class BridgeCriteria:
+    """What evaluating a passage needs of its bridge."""
 
-    The displacement's limit is ``bridge.deflection_limit_m``: span x deflection ratio, on a
-    continuous girder the shortest span's (the surrogate predicts the largest mid-span
-    displacement over the spans, not which span it is in).
-    """
-    lim = bridge.limits
-    return {
-        "max_midspan_displacement_m": bridge.deflection_limit_m,
-        "max_deck_acceleration_m_s2": lim.deck_acceleration_m_s2,
-        "max_wheel_unloading_rate": lim.wheel_unloading_rate,
-        "max_derailment_coefficient": lim.derailment_coefficient,
-        "max_carbody_vertical_acceleration_m_s2": lim.carbody_vertical_acceleration_m_s2,
-        "max_carbody_lateral_acceleration_m_s2": lim.carbody_lateral_acceleration_m_s2,
-    }.get(output)
+    #: Inspected E, Pa, and damping ratio, 1: the features' values when a request omits them.
+    elastic_modulus_pa: float
+    damping_ratio: float
+    #: Code limit per output name, in the output's unit (``None``: no limit applies).
+    limits: Mapping[str, float | None]
+    #: Basis of each output's limit (code clause or admin text), ``None`` without a limit.
+    limit_bases: Mapping[str, str | None]
+    #: Sensor noise per output name.
+    sensor_noise: Mapping[str, SensorNoise]
+
+
+@dataclass(frozen=True)
+class PassageInputs:
+    """What evaluating a passage reads of its request."""
+
+    #: Inputs sent, by feature name (SI units); ``None``: not sent, a default applies.
+    given: Mapping[str, float | None]
+    #: Measured responses sent, by output name (output units).
+    measured: Mapping[str, float]
+    #: Refuse inputs outside the validated domain instead of answering ``unknown``.
+    strict: bool
+
+
+class Response(NamedTuple):
+    """One predicted response (fields of ``app.schemas.passages.ResponseValue``, output
+    units)."""
+
+    name: str
+    unit: str
+    value: float
+    std: float
+    interval_90: tuple[float, float]
+    characteristic_value: float
+    skill: float
+    scatter_cov: float
+    surrogate_log_std: float
+    limit: float | None
+    limit_basis: str | None
+    utilisation: float | None
+    expected_utilisation: float | None
+    measured: float | None
+    residual: float | None
+    z: float | None
 
 
 def output_unit(model: Surrogate, output: str) -> str:
@@ -69,7 +101,7 @@ class Evaluation:
     """Result of one passage before it gets an id and is stored."""
 
     inputs: dict[str, float]
-    responses: list[ResponseValue]
+    responses: list[Response]
     characteristic_quantile: float
     governing_criterion: str | None
     max_utilisation: float | None
@@ -81,18 +113,19 @@ class Evaluation:
     monitored: bool
 
 
-def feature_row(req: PassageIn, bridge: BridgeOut, model: Surrogate) -> dict[str, float]:
+def feature_row(req: PassageInputs, bridge: BridgeCriteria, model: Surrogate
+                ) -> dict[str, float]:
     """Surrogate inputs of ``req`` in card order; defaults from the bridge and the card."""
     values: dict[str, float] = {}
     for feat in model.features:
-        given = getattr(req, feat.name)
+        given = req.given[feat.name]
         if given is None and feat.name == "elastic_modulus_pa":
             given = bridge.elastic_modulus_pa
         elif given is None and feat.name == "damping_ratio":
             given = bridge.damping_ratio
         elif given is None and feat.name == "carbody_mass_kg":
             given = 0.5 * (feat.min + feat.max)
-        values[feat.name] = float(given)
+        values[feat.name] = float(given)  # type: ignore[arg-type]  # speed_kmh: required
     return values
 
 
@@ -150,7 +183,7 @@ def _normal_quantile(q: float) -> float:
 
 
 def _verdict(
-    governing: ResponseValue | None, warnings: list[str], warning_level: float
+    governing: Response | None, warnings: list[str], warning_level: float
 ) -> tuple[Verdict, str]:
     if warnings:
         return "unknown", (
@@ -177,8 +210,8 @@ def _row_values(pred: Prediction, i: int) -> list[tuple[float, float, float, flo
 
 
 def evaluate(
-    reqs: Sequence[PassageIn],
-    bridges: Sequence[BridgeOut],
+    reqs: Sequence[PassageInputs],
+    bridges: Sequence[BridgeCriteria],
     models: Sequence[Surrogate],
     warning_level: float,
     quantile: float,
@@ -207,7 +240,7 @@ def evaluate(
         or a measured response is not one of the model's outputs.
     """
     for i, (req, model) in enumerate(zip(reqs, models, strict=True)):
-        unknown = sorted(set(req.measured.given() if req.measured else ()) - set(model.outputs))
+        unknown = sorted(set(req.measured) - set(model.outputs))
         if unknown:
             where = f"passages[{i}]." if len(reqs) > 1 else ""
             raise InvalidInput(f"{where}measured.{unknown[0]}: model {model.model_id} does not "
@@ -235,24 +268,24 @@ def evaluate(
 def _one(
     index: int,
     count: int,
-    req: PassageIn,
+    req: PassageInputs,
     inputs: dict[str, float],
     pred: list[tuple[float, float, float, float]],
-    bridge: BridgeOut,
+    bridge: BridgeCriteria,
     model: Surrogate,
     warnings: list[str],
     warning_level: float,
     quantile: float,
     anomaly_z: float,
 ) -> Evaluation:
-    measured = req.measured.given() if req.measured else {}
+    measured = req.measured
     responses = []
     for spec, (expected, mu, sigma_a, sigma) in zip(model.card.outputs, pred, strict=True):
         try:
             dist = passage_distribution(expected, mu, sigma_a, sigma, quantile)
         except (OverflowError, ValueError):
             dist = None
-        limit = limit_for(spec.name, bridge)
+        limit = bridge.limits.get(spec.name)
         numbers = () if dist is None else (
             dist.value, dist.std, *dist.interval_90, dist.characteristic_value,
             dist.scatter_cov, dist.characteristic_value / limit if limit else 0.0,
@@ -263,8 +296,10 @@ def _one(
                 f"{where}model {model.model_id} gives no finite prediction of {spec.name} at "
                 f"{inputs}; these inputs lie far outside its validated domain"
             )
+        got, residual, z = _measured_fields(measured.get(spec.name), dist.value, mu, sigma,
+                                            bridge.sensor_noise[spec.name])
         responses.append(
-            ResponseValue(
+            Response(
                 name=spec.name,
                 unit=spec.unit,
                 value=dist.value,
@@ -275,11 +310,12 @@ def _one(
                 scatter_cov=dist.scatter_cov,
                 surrogate_log_std=spec.surrogate_log_std,
                 limit=limit,
-                limit_basis=limit_basis_for(spec.name, bridge),
+                limit_basis=bridge.limit_bases.get(spec.name),
                 utilisation=dist.characteristic_value / limit if limit else None,
                 expected_utilisation=dist.value / limit if limit else None,
-                **_measured_fields(measured.get(spec.name), dist.value, mu, sigma,
-                                   bridge.sensor_noise[spec.name]),
+                measured=got,
+                residual=residual,
+                z=z,
             )
         )
     rated = [r for r in responses if r.utilisation is not None]
@@ -296,16 +332,15 @@ def _one(
         in_domain=not warnings,
         warnings=warnings,
         anomalies=[r.name for r in responses if r.z is not None and abs(r.z) > anomaly_z],
-        monitored=bool(measured) and not warnings and req.elastic_modulus_pa is None
-        and req.damping_ratio is None,
+        monitored=bool(measured) and not warnings and req.given.get("elastic_modulus_pa") is None
+        and req.given.get("damping_ratio") is None,
     )
 
 
 def _measured_fields(
     measured: float | None, expected: float, mu: float, sigma: float, noise: SensorNoise
-) -> dict[str, float | None]:
-    """``measured``, ``residual`` and ``z`` of one response (all ``None`` if not measured)."""
+) -> tuple[float | None, float | None, float | None]:
+    """``(measured, residual, z)`` of one response (all ``None`` if not measured)."""
     if measured is None:
-        return {"measured": None, "residual": None, "z": None}
-    return {"measured": measured, "residual": measured - expected,
-            "z": standardised_residual(measured, mu, sigma, noise)}
+        return None, None, None
+    return measured, measured - expected, standardised_residual(measured, mu, sigma, noise)

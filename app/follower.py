@@ -12,10 +12,10 @@ import asyncio
 import logging
 
 from fastapi.concurrency import run_in_threadpool
-from sqlalchemy import select
 
 from app.errors import InvalidModel
-from app.orm import BridgeRow, ModelRow
+from app.repositories import bridges as bridge_repo
+from app.repositories import models as model_repo
 from app.revision import current
 from app.runtime import Runtime
 from app.services.bridges import to_out
@@ -36,13 +36,13 @@ def sync(rt: Runtime) -> bool:
         revision = current(session)
         if revision == rt.revision:
             return False
-        bridges = list(session.scalars(select(BridgeRow)))
+        bridges = bridge_repo.all_rows(session)
         for bridge in bridges:
             version = bridge.active_model_version
             loaded = rt.models.peek(bridge.id)
             if version is None or (loaded is not None and loaded.version == version):
                 continue
-            row = session.get(ModelRow, (bridge.id, version))
+            row = model_repo.get(session, bridge.id, version)
             if row is None:
                 continue
             try:

@@ -86,7 +86,7 @@ def _bootstrap(settings: Settings) -> Runtime:
         model_service.load_active(session, rt)
         bridge_service.refresh_cache(session, rt)
     active = {b: m for b in rt.bridges if (m := rt.models.peek(b)) is not None}
-    monitor.load(active, {b: rt.bridges[b].sensor_noise for b in active})
+    monitor.load(active, {b: bridge_service.noise_of(rt.bridges[b]) for b in active})
     return rt
 
 

@@ -33,11 +33,12 @@ from prometheus_client import (
 )
 from prometheus_client.core import GaugeMetricFamily
 from prometheus_client.registry import Collector
-from sqlalchemy import Engine, func, select
+from sqlalchemy import Engine
 from sqlalchemy.exc import SQLAlchemyError
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from app.orm import BridgeRow, JobRow
+from app.repositories import bridges as bridge_repo
+from app.repositories import retrain_jobs as job_repo
 from app.schemas.common import error_responses
 from app.vocab import JobStatus
 
@@ -72,12 +73,8 @@ class DatabaseCollector(Collector):
                                "1 when the scrape could read the database, else 0.")
         try:
             with self.engine.connect() as conn:
-                active = conn.execute(
-                    select(BridgeRow.id, BridgeRow.active_model_version).order_by(BridgeRow.id)
-                ).all()
-                jobs = dict(conn.execute(
-                    select(JobRow.status, func.count()).group_by(JobRow.status)
-                ).all())
+                active = bridge_repo.active_versions(conn)
+                jobs = job_repo.count_by_state(conn)
         except SQLAlchemyError as exc:
             log.warning("metrics: database not readable (%s)", type(exc).__name__)
             up.add_metric([], 0.0)

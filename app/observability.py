@@ -19,8 +19,6 @@ from typing import Any
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-#: Header carrying the request id, both ways.
-REQUEST_ID_HEADER = "X-Request-ID"
 #: A client's request id is kept when it matches this (1..128 printable ASCII, no space).
 _VALID_REQUEST_ID = re.compile(r"[!-~]{1,128}")
 

@@ -140,6 +140,13 @@ def listing(
     return stmt
 
 
+def listed(db: Session | Connection, stmt: Select[Any], order: str,
+           position: tuple[int | None, int] | None, limit: int) -> list[Any]:
+    """At most ``limit`` rows of the :func:`listing` ``stmt`` in ``order`` after the cursor
+    ``position`` (see :func:`after`)."""
+    return list(db.execute(stmt.where(after(order, position)).limit(limit)))
+
+
 def position_of(row: Any, time_order: bool) -> tuple[int | None, int]:
     """The cursor position of a listed row."""
     if not time_order:

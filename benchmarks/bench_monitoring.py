@@ -38,7 +38,7 @@ from report import replace_section
 
 from app.monitoring.cusum import CusumParams, CusumState, step
 from app.monitoring.monitor import Monitor, MonitoredPassage
-from app.schemas.bridges import SensorNoise
+from app.monitoring.residuals import SensorNoise
 from app.surrogate import Surrogate
 
 REPO = Path(__file__).resolve().parents[1]
@@ -124,7 +124,7 @@ def update_cost_ms(passages: list[dict[str, Any]], n: int = 500) -> float:
     """Median in-process time of one passage's posterior update, ms."""
     model = Surrogate(MODELS / "paper-23m" / "1")
     monitor = Monitor(None, CusumParams())  # likelihood() never touches the database
-    noise = {o: SensorNoise.model_validate(n) for o, n in load(NAMES[0])[2]["sensor_noise"].items()}
+    noise = {o: SensorNoise(**n) for o, n in load(NAMES[0])[2]["sensor_noise"].items()}
     items = [MonitoredPassage({"elastic_modulus_pa": 34.5e9, "damping_ratio": 0.02,
                                "carbody_mass_kg": p["carbody_mass_kg"],
                                "speed_kmh": p["speed_kmh"]}, p["measured"], noise)

@@ -28,16 +28,16 @@ from datetime import datetime
 from typing import Any
 
 import numpy as np
-from sqlalchemy import ColumnElement, Connection, Engine, bindparam, func, insert, select, update
+from sqlalchemy import Connection, Engine, bindparam, func, insert, select, update
 from sqlalchemy.dialects.postgresql import insert as postgresql_insert
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 
 from app.monitoring import posterior
 from app.monitoring.cusum import CusumParams, CusumState, step
 from app.monitoring.posterior import STATE_FEATURES, StateGrid
+from app.monitoring.residuals import SensorNoise
 from app.orm import AlertRow, DriftTestRow, StatePosteriorRow, passages_table, utcnow
 from app.passage_store import answers
-from app.schemas.bridges import SensorNoise
 from app.surrogate import Surrogate
 
 log = logging.getLogger(__name__)
@@ -345,15 +345,19 @@ class Monitor:
     def _stored_after(self, bridge_id: str, seq: int, model: Surrogate,
                       noise: Mapping[str, SensorNoise]
                       ) -> list[tuple[MonitoredPassage, datetime]]:
-        return [(p, t) for _, p, t in self.stored_passages(
-            bridge_id, model, noise, passages_table.c.seq > seq)]
+        return [(p, t) for _, p, t in self.stored_passages(bridge_id, model, noise, seq)]
 
     def stored_passages(self, bridge_id: str, model: Surrogate,
-                        noise: Mapping[str, SensorNoise], *where: ColumnElement[bool]
+                        noise: Mapping[str, SensorNoise], after_seq: int,
+                        stored_since: datetime | None = None
                         ) -> list[tuple[int, MonitoredPassage, datetime]]:
-        """The bridge's stored monitored passages under ``model`` matching ``where``, in
-        storage order: ``(seq, passage, time stored)``."""
+        """The bridge's stored monitored passages under ``model`` after storage position
+        ``after_seq`` (and stored at or after ``stored_since``), in storage order:
+        ``(seq, passage, time stored)``."""
         p = passages_table.c
+        where = [p.seq > after_seq]
+        if stored_since is not None:
+            where.insert(0, p.created_at >= stored_since)
         stmt = (select(passages_table)
                 .where(p.bridge_id == bridge_id, p.monitored,
                        p.model_version == model.version, *where)

@@ -36,8 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from app.monitoring.residuals import log_noise_variance
-from app.schemas.bridges import SensorNoise
+from app.monitoring.residuals import SensorNoise, log_noise_variance
 
 #: Grid sizes: coarse (surrogate runs) and fine (posterior) in E and in damping.
 COARSE_E, COARSE_DAMPING = 31, 6

@@ -14,8 +14,17 @@ standard normal while the bridge behaves like its model.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
-from app.schemas.bridges import SensorNoise
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """Standard deviation of one measurement :math:`y`: :math:`\\sqrt{a^2 + (r y)^2}`."""
+
+    #: :math:`a`, in the output's unit.
+    absolute: float
+    #: :math:`r`, 1 (a fraction of the value).
+    relative: float
 
 
 def log_noise_variance(measured: float, noise: SensorNoise) -> float:

@@ -1,5 +1,5 @@
 """Bridge records: default bridge, cache, create, inspection updates (values and their
-standard deviations), simcore bridge config."""
+standard deviations), simcore bridge config, limits and the evaluation's view of a bridge."""
 
 from __future__ import annotations
 
@@ -7,13 +7,15 @@ from collections.abc import Iterable, Mapping
 from datetime import date
 from typing import Any
 
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.audit import audit
 from app.errors import Conflict, InvalidInput, NotFound
-from app.limits import LIMIT_NAMES, admin_basis, code_basis, resolve_bases
+from app.evaluation import BridgeCriteria
+from app.limits import LIMIT_NAMES, admin_basis, code_basis, limit_basis_for, resolve_bases
+from app.monitoring import residuals
 from app.orm import BridgeRow, utcnow
+from app.repositories import bridges as repo
 from app.revision import bump
 from app.runtime import Runtime
 from app.schemas.bridges import (
@@ -31,6 +33,7 @@ from app.schemas.bridges import (
     SensorNoisePatch,
     state_std_error,
 )
+from app.vocab import OUTPUT_NAMES
 
 #: Properties an inspection update may change besides name, limits and bases.
 _UPDATABLE = ("elastic_modulus_pa", "damping_ratio", *STATE_STD_RANGES, *SECTION_DEFAULTS)
@@ -72,6 +75,41 @@ def sensor_noise(
     return out
 
 
+def limit_for(output: str, bridge: BridgeOut) -> float | None:
+    """Code limit of ``output`` on ``bridge`` in the output's unit; ``None`` if none applies.
+
+    The displacement's limit is ``bridge.deflection_limit_m``: span x deflection ratio, on a
+    continuous girder the shortest span's (the surrogate predicts the largest mid-span
+    displacement over the spans, not which span it is in).
+    """
+    lim = bridge.limits
+    return {
+        "max_midspan_displacement_m": bridge.deflection_limit_m,
+        "max_deck_acceleration_m_s2": lim.deck_acceleration_m_s2,
+        "max_wheel_unloading_rate": lim.wheel_unloading_rate,
+        "max_derailment_coefficient": lim.derailment_coefficient,
+        "max_carbody_vertical_acceleration_m_s2": lim.carbody_vertical_acceleration_m_s2,
+        "max_carbody_lateral_acceleration_m_s2": lim.carbody_lateral_acceleration_m_s2,
+    }.get(output)
+
+
+def noise_of(bridge: BridgeOut) -> dict[str, residuals.SensorNoise]:
+    """The sensor noise of every output of ``bridge`` as plain values."""
+    return {name: residuals.SensorNoise(noise.absolute, noise.relative)
+            for name, noise in bridge.sensor_noise.items()}
+
+
+def criteria_of(bridge: BridgeOut) -> BridgeCriteria:
+    """What evaluating a passage needs of ``bridge``, as plain values."""
+    return BridgeCriteria(
+        elastic_modulus_pa=bridge.elastic_modulus_pa,
+        damping_ratio=bridge.damping_ratio,
+        limits={name: limit_for(name, bridge) for name in OUTPUT_NAMES},
+        limit_bases={name: limit_basis_for(name, bridge) for name in OUTPUT_NAMES},
+        sensor_noise=noise_of(bridge),
+    )
+
+
 def simcore_bridge_config(bridge: BridgeOut) -> dict[str, float | list[float]]:
     """The ``bridge`` section of a simcore passage config for ``bridge``.
 
@@ -89,14 +127,13 @@ def simcore_bridge_config(bridge: BridgeOut) -> dict[str, float | list[float]]:
 
 def refresh_cache(session: Session, rt: Runtime) -> None:
     """Reload every bridge into ``rt.bridges``."""
-    rt.bridges = {row.id: to_out(row) for row in session.scalars(select(BridgeRow))}
+    rt.bridges = {row.id: to_out(row) for row in repo.all_rows(session)}
 
 
 def ensure_default(session: Session) -> None:
     """Insert the paper's 23.1 m bridge if it is missing."""
-    if session.get(BridgeRow, DEFAULT_BRIDGE.id) is None:
-        session.add(_new_row(DEFAULT_BRIDGE))
-        session.flush()
+    if repo.get(session, DEFAULT_BRIDGE.id) is None:
+        repo.add(session, _new_row(DEFAULT_BRIDGE))
         bump(session)
         session.commit()
 
@@ -151,11 +188,10 @@ def create(session: Session, rt: Runtime, data: BridgeCreate) -> BridgeOut:
     Conflict
         The id is taken.
     """
-    if session.get(BridgeRow, data.id) is not None:
+    if repo.get(session, data.id) is not None:
         raise Conflict(f"bridge {data.id!r} already exists")
     row = _new_row(data)
-    session.add(row)
-    session.flush()
+    repo.add(session, row)
     bump(session)
     with rt.cache_lock:
         session.commit()
@@ -205,7 +241,7 @@ def update(session: Session, rt: Runtime, bridge_id: str, data: BridgeUpdate) ->
     InvalidInput
         A resulting std is not below 0.5 * its resulting mean (nothing is changed).
     """
-    row = session.get(BridgeRow, bridge_id)
+    row = repo.get(session, bridge_id)
     if row is None:
         raise NotFound(f"bridge {bridge_id!r} not found")
     values: dict[str, Any] = data.model_dump(include=set(_UPDATABLE), exclude_none=True)

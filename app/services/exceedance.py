@@ -39,10 +39,11 @@ import numpy as np
 from scipy import special
 
 from app.errors import InvalidInput
-from app.evaluation import limit_for, output_unit
+from app.evaluation import output_unit
 from app.reliability import methods
 from app.runtime import Runtime
 from app.schemas.exceedance import ExceedanceIn, ExceedanceOut, Histogram, Interval
+from app.services.bridges import limit_for
 from app.services.reliability import build_inputs
 from app.surrogate import Surrogate
 

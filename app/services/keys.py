@@ -11,12 +11,12 @@ import secrets
 import uuid
 from dataclasses import dataclass
 
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.audit import audit
 from app.errors import NotFound
 from app.orm import ApiKeyRow, utcnow
+from app.repositories import keys as repo
 from app.schemas.keys import SCOPES, KeyCreate, KeyCreated, KeyOut, Scope
 
 #: Start of every key, so a leaked key is recognisable (e.g. by secret scanners).
@@ -41,7 +41,7 @@ def create(session: Session, data: KeyCreate) -> KeyCreated:
     key = KEY_PREFIX + secrets.token_urlsafe(32)
     row = ApiKeyRow(id=uuid.uuid4().hex, name=data.name, key_sha256=digest(key),
                     prefix=key[:SHOWN_CHARS], scopes=list(data.scopes), created_at=utcnow())
-    session.add(row)
+    repo.add(session, row)
     session.commit()
     audit("key.created", id=row.id, name=row.name, scopes=row.scopes)
     return KeyCreated(**to_out(row).model_dump(), key=key)
@@ -49,8 +49,7 @@ def create(session: Session, data: KeyCreate) -> KeyCreated:
 
 def list_all(session: Session) -> list[KeyOut]:
     """Every key, revoked ones included, oldest first."""
-    rows = session.scalars(select(ApiKeyRow).order_by(ApiKeyRow.created_at, ApiKeyRow.id))
-    return [to_out(row) for row in rows]
+    return [to_out(row) for row in repo.all_rows(session)]
 
 
 def revoke(session: Session, key_id: str) -> None:
@@ -61,7 +60,7 @@ def revoke(session: Session, key_id: str) -> None:
     NotFound
         Unknown key id.
     """
-    row = session.get(ApiKeyRow, key_id)
+    row = repo.get(session, key_id)
     if row is None:
         raise NotFound(f"API key {key_id!r} not found")
     if row.revoked_at is None:
@@ -89,7 +88,7 @@ ANONYMOUS = Principal(None, "anonymous", frozenset())
 def lookup(session: Session, key: str) -> Principal | None:
     """The stored key ``key`` (found by its hash), None if unknown; ``admin`` implies
     ``ingest`` and ``read``."""
-    row = session.scalars(select(ApiKeyRow).where(ApiKeyRow.key_sha256 == digest(key))).first()
+    row = repo.by_digest(session, digest(key))
     if row is None:
         return None
     scopes = frozenset(SCOPES) if "admin" in row.scopes else frozenset(
@@ -99,5 +98,4 @@ def lookup(session: Session, key: str) -> Principal | None:
 
 def any_live_admin(session: Session) -> bool:
     """Whether some unrevoked stored key has the ``admin`` scope."""
-    rows = session.scalars(select(ApiKeyRow.scopes).where(ApiKeyRow.revoked_at.is_(None)))
-    return any("admin" in scopes for scopes in rows)
+    return any("admin" in scopes for scopes in repo.live_scopes(session))

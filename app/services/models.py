@@ -6,13 +6,14 @@ import logging
 import re
 from pathlib import Path
 
-from sqlalchemy import select
 from sqlalchemy.exc import SQLAlchemyError
 from sqlalchemy.orm import Session
 
 from app.audit import audit
 from app.errors import Conflict, InvalidModel, NotFound
-from app.orm import BridgeRow, ModelRow, utcnow
+from app.orm import ModelRow, utcnow
+from app.repositories import bridges as bridge_repo
+from app.repositories import models as repo
 from app.revision import bump
 from app.runtime import Runtime
 from app.schemas.models import ModelOut
@@ -56,9 +57,9 @@ def register_dir(session: Session, model_dir: Path) -> ModelRow:
     sha = file_sha256(onnx_path)
     if sha != card.onnx.sha256.lower():
         raise InvalidModel(f"{where}: sha256 {sha} of {card.onnx.file} differs from the card's")
-    if session.get(BridgeRow, bridge_id) is None:
+    if bridge_repo.get(session, bridge_id) is None:
         raise InvalidModel(f"{where}: card names unknown bridge {bridge_id!r}")
-    row = session.get(ModelRow, (bridge_id, version))
+    row = repo.get(session, bridge_id, version)
     if row is not None:
         if row.sha256 != sha:
             raise InvalidModel(
@@ -68,8 +69,7 @@ def register_dir(session: Session, model_dir: Path) -> ModelRow:
         return row
     row = ModelRow(bridge_id=bridge_id, version=version, registered_at=utcnow(),
                    path=str(model_dir.resolve()), sha256=sha, card=card.data)
-    session.add(row)
-    session.flush()
+    repo.add(session, row)
     bump(session)
     session.commit()
     return row
@@ -124,12 +124,12 @@ def load_active(session: Session, rt: Runtime) -> None:
 
     A version whose gate is missing or failed is registered but never activated on its own.
     """
-    for bridge in session.scalars(select(BridgeRow)):
+    for bridge in bridge_repo.all_rows(session):
         if bridge.active_model_version:
             wanted = [bridge.active_model_version]
         else:
-            rows = session.scalars(select(ModelRow).where(ModelRow.bridge_id == bridge.id))
-            ordered = sorted(rows, key=lambda r: version_key(r.version), reverse=True)
+            ordered = sorted(repo.of_bridge(session, bridge.id),
+                             key=lambda r: version_key(r.version), reverse=True)
             wanted = []
             for row in ordered:
                 refusal = gate_refusal(row)
@@ -169,14 +169,14 @@ def _out(row: ModelRow, rt: Runtime, with_card: bool) -> ModelOut:
 def list_models(session: Session, rt: Runtime, bridge_id: str) -> list[ModelOut]:
     """Every registered version of a bridge, oldest version first."""
     rt.bridge(bridge_id)
-    rows = session.scalars(select(ModelRow).where(ModelRow.bridge_id == bridge_id))
+    rows = repo.of_bridge(session, bridge_id)
     return [_out(r, rt, False) for r in sorted(rows, key=lambda r: version_key(r.version))]
 
 
 def get_model(session: Session, rt: Runtime, bridge_id: str, version: str) -> ModelOut:
     """One version with its card."""
     rt.bridge(bridge_id)
-    row = session.get(ModelRow, (bridge_id, version))
+    row = repo.get(session, bridge_id, version)
     if row is None:
         raise NotFound(f"model {bridge_id}/{version} not found")
     return _out(row, rt, True)
@@ -204,8 +204,8 @@ def activate(
     InvalidModel
         The file's sha256 differs from the card or the registration, or it cannot run.
     """
-    row = session.get(ModelRow, (bridge_id, version))
-    bridge = session.get(BridgeRow, bridge_id)
+    row = repo.get(session, bridge_id, version)
+    bridge = bridge_repo.get(session, bridge_id)
     if row is None or bridge is None:
         raise NotFound(f"model {bridge_id}/{version} not found")
     refusal = gate_refusal(row) if require_gate else None

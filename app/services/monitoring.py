@@ -8,7 +8,6 @@ from dataclasses import dataclass, field
 from weakref import WeakKeyDictionary
 
 import numpy as np
-from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from app.audit import audit
@@ -16,7 +15,9 @@ from app.errors import Conflict, InvalidInput, NotFound
 from app.monitoring import posterior
 from app.monitoring.monitor import Epoch, Likelihood, Monitor
 from app.monitoring.posterior import StateGrid
-from app.orm import AlertRow, BridgeRow, StateAdoptionRow, passages_table, utcnow
+from app.orm import AlertRow, BridgeRow, StateAdoptionRow, utcnow
+from app.repositories import bridges as bridge_repo
+from app.repositories import monitoring as repo
 from app.revision import bump
 from app.runtime import Runtime
 from app.schemas.bridges import BridgeOut, state_std_error
@@ -29,7 +30,7 @@ from app.schemas.monitoring import (
     StateOut,
     StateValues,
 )
-from app.services.bridges import to_out
+from app.services.bridges import noise_of, to_out
 from app.surrogate import Surrogate
 
 
@@ -148,10 +149,8 @@ def state_history(rt: Runtime, bridge_id: str) -> list[tuple[int, ParameterEstim
         history = mine.get(bridge_id)
         if history is None or history.key != key:
             history = mine[bridge_id] = _History(key, Likelihood(bridge_id, model.version))
-        p = passages_table.c
-        new = rt.monitor.stored_passages(bridge_id, model, bridge.sensor_noise,
-                                         p.created_at >= epoch.started_at,
-                                         p.seq > history.last_seq)
+        new = rt.monitor.stored_passages(bridge_id, model, noise_of(bridge),
+                                         history.last_seq, stored_since=epoch.started_at)
         total, start = history.total, 0
         while start < len(new):
             mark = _next_mark(total.n_passages)
@@ -185,10 +184,8 @@ def state(session: Session, rt: Runtime, bridge_id: str) -> StateOut:
         estimates, epoch = _estimates(rt, bridge)
         tests = rt.monitor.drift(bridge_id)
     p = rt.monitor.params
-    open_alerts = session.scalar(select(func.count()).select_from(AlertRow).where(
-        AlertRow.bridge_id == bridge_id, AlertRow.acknowledged_at.is_(None))) or 0
-    adoptions = session.scalars(select(StateAdoptionRow).where(
-        StateAdoptionRow.bridge_id == bridge_id).order_by(StateAdoptionRow.adopted_at.desc()))
+    open_alerts = repo.open_alert_count(session, bridge_id)
+    adoptions = repo.adoptions(session, bridge_id)
     return StateOut(
         bridge_id=bridge_id,
         model_id=f"{bridge_id}/{epoch.likelihood.model_version}",
@@ -236,7 +233,7 @@ def adopt(session: Session, rt: Runtime, bridge_id: str, note: str | None) -> Ad
             message = state_std_error(name, std, mean)
             if message is not None:
                 raise InvalidInput(f"posterior {name} = {std:.6g}: {message}")
-        row = session.get(BridgeRow, bridge_id)
+        row = bridge_repo.get(session, bridge_id)
         if row is None:
             raise NotFound(f"bridge {bridge_id!r} not found")
         previous = _state_values(row)
@@ -248,8 +245,7 @@ def adopt(session: Session, rt: Runtime, bridge_id: str, note: str | None) -> Ad
             id=uuid.uuid4().hex, bridge_id=bridge_id, adopted_at=now,
             model_version=rt.models.get(bridge_id).version, n_passages=n_passages,
             previous=previous.model_dump(), adopted=adopted.model_dump(), note=note)
-        session.add(adoption)
-        session.flush()
+        repo.add_adoption(session, adoption)
         rt.monitor.restart_epoch(session.connection(), bridge_id, adoption.model_version)
         bump(session)  # every process reloads the adopted state
         with rt.cache_lock:
@@ -264,12 +260,7 @@ def alerts(session: Session, rt: Runtime, bridge_id: str,
            status: AlertStatus | None) -> list[AlertOut]:
     """Alerts of a bridge, newest first, optionally only ``open`` or ``acknowledged``."""
     rt.bridge(bridge_id)
-    stmt = select(AlertRow).where(AlertRow.bridge_id == bridge_id)
-    if status == "open":
-        stmt = stmt.where(AlertRow.acknowledged_at.is_(None))
-    elif status == "acknowledged":
-        stmt = stmt.where(AlertRow.acknowledged_at.is_not(None))
-    return [_alert_out(r) for r in session.scalars(stmt.order_by(AlertRow.raised_at.desc()))]
+    return [_alert_out(r) for r in repo.alerts(session, bridge_id, status)]
 
 
 def _alert_out(row: AlertRow) -> AlertOut:
@@ -296,7 +287,7 @@ def acknowledge(session: Session, rt: Runtime, bridge_id: str, alert_id: str,
     """
     rt.bridge(bridge_id)
     with rt.monitor.lock:
-        row = session.get(AlertRow, alert_id)
+        row = repo.get_alert(session, alert_id)
         if row is None or row.bridge_id != bridge_id:
             raise NotFound(f"alert {alert_id!r} not found on bridge {bridge_id!r}")
         if row.acknowledged_at is not None:

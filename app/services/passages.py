@@ -9,14 +9,15 @@ from collections.abc import Iterator, Sequence
 from datetime import MAXYEAR, UTC, datetime, timedelta
 from typing import Any
 
-from fastapi.concurrency import run_in_threadpool
+import anyio.to_thread
 from sqlalchemy import Select
 from sqlalchemy.orm import Session
 
 from app import passage_store as store
 from app.errors import Conflict, InvalidInput, NotFound
-from app.evaluation import Evaluation, evaluate
+from app.evaluation import Evaluation, PassageInputs, evaluate
 from app.monitoring.monitor import Batch, MonitoredPassage, Residuals
+from app.monitoring.residuals import SensorNoise
 from app.orm import response_column, utcnow
 from app.passage_codec import encode
 from app.runtime import Runtime
@@ -26,12 +27,14 @@ from app.schemas.passages import (
     ListOrder,
     PassageIn,
     PassageOut,
+    ResponseValue,
     decode_cursor,
     encode_cursor,
 )
 from app.schemas.summary import P95_METHOD, Bucket
+from app.services.bridges import criteria_of, noise_of
 from app.surrogate import Surrogate
-from app.vocab import KNOWN_OUTPUTS, OUTPUT_NAMES, OutputName, Verdict
+from app.vocab import FEATURE_NAMES, KNOWN_OUTPUTS, OUTPUT_NAMES, OutputName, Verdict
 from app.writer import DuplicatePassage
 
 #: Attempts when a concurrent request stores the same idempotency key first.
@@ -42,6 +45,13 @@ def request_hash(req: PassageIn) -> str:
     """sha256 of the canonical JSON of a request, to recognise an identical retry."""
     body = json.dumps(req.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(body.encode()).hexdigest()
+
+
+def _inputs(req: PassageIn) -> PassageInputs:
+    """What the evaluation reads of a request."""
+    return PassageInputs(given={name: getattr(req, name) for name in FEATURE_NAMES},
+                         measured=req.measured.given() if req.measured else {},
+                         strict=req.strict)
 
 
 def _stored(rt: Runtime, keys: list[tuple[str, str]]) -> dict[tuple[str, str], Any]:
@@ -80,7 +90,7 @@ async def record(rt: Runtime, reqs: Sequence[PassageIn]) -> tuple[list[dict[str,
     models = [rt.models.get(r.bridge_id) for r in reqs]
     hashes: list[str] | None = None
     for attempt in range(_MAX_ATTEMPTS):
-        hashes, answers, rows, contexts, batch = await run_in_threadpool(
+        hashes, answers, rows, contexts, batch = await anyio.to_thread.run_sync(
             _prepare, rt, reqs, bridges, models, keys if attempt or len(reqs) > 1 else [],
             hashes,
         )
@@ -129,9 +139,10 @@ def _prepare(
                                  strict=True):
                 answers[i] = answer
     new = [i for i, a in enumerate(answers) if a is None]
+    criteria = {b.id: criteria_of(b) for b in {id(b): b for b in bridges}.values()}
     evals = evaluate(
-        [reqs[i] for i in new],
-        [bridges[i] for i in new],
+        [_inputs(reqs[i]) for i in new],
+        [criteria[bridges[i].id] for i in new],
         [models[i] for i in new],
         rt.settings.warning_utilisation,
         rt.settings.characteristic_quantile,
@@ -150,7 +161,7 @@ def _prepare(
             created_at=now,
             client_passage_id=req.client_passage_id,
             inputs=ev.inputs,
-            responses=ev.responses,
+            responses=[ResponseValue(**r._asdict()) for r in ev.responses],
             characteristic_quantile=ev.characteristic_quantile,
             governing_criterion=ev.governing_criterion,
             max_utilisation=ev.max_utilisation,
@@ -180,12 +191,15 @@ def _monitoring(rt: Runtime, passages: list[tuple[PassageOut, Evaluation, Surrog
     batch = Batch()
     by_bridge: dict[str, list[MonitoredPassage]] = {}
     models: dict[str, Surrogate] = {}
+    noise: dict[str, dict[str, SensorNoise]] = {}
     for out, ev, model in passages:
         measured = {r.name: r.measured for r in ev.responses if r.measured is not None}
         batch.residuals.append(Residuals(out.bridge_id, out.id, out.passed_at,
                                          {r.name: r.z for r in ev.responses if r.z is not None}))
+        if out.bridge_id not in noise:
+            noise[out.bridge_id] = noise_of(rt.bridge(out.bridge_id))
         by_bridge.setdefault(out.bridge_id, []).append(
-            MonitoredPassage(ev.inputs, measured, rt.bridge(out.bridge_id).sensor_noise))
+            MonitoredPassage(ev.inputs, measured, noise[out.bridge_id]))
         models[out.bridge_id] = model
     for bridge_id, items in by_bridge.items():
         if rt.monitor.grid(models[bridge_id]) is not None:
@@ -209,9 +223,9 @@ def page(
     ``cursor`` must have passed :data:`app.schemas.passages.Cursor`.
     """
     time_order = store.time_ordered(since, until, verdict, governing_criterion)
-    after = store.after(order, _position(cursor, time_order))
+    after = _position(cursor, time_order)
     stmt = store.listing(bridge_id, since, until, verdict, governing_criterion, order)
-    rows = list(session.execute(stmt.where(after).limit(limit + 1)))
+    rows = store.listed(session, stmt, order, after, limit + 1)
     more = len(rows) > limit
     rows = rows[:limit]
     next_cursor = None
@@ -312,7 +326,7 @@ def _csv_rows(rt: Runtime, stmt: Select[Any], order: ListOrder, after: CursorPos
     yield ",".join(CSV_COLUMNS) + "\r\n"
     while True:
         with rt.sessions() as session:
-            rows = list(session.execute(stmt.where(store.after(order, after)).limit(1000)))
+            rows = store.listed(session, stmt, order, after, 1000)
             page_answers = store.answers(session, rows)
         if not rows:
             return

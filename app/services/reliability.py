@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from app.errors import InvalidInput
-from app.evaluation import limit_for, output_unit
+from app.evaluation import output_unit
 from app.limits import limit_basis_for
 from app.reliability import methods
 from app.reliability.inputs import InputModel
@@ -48,6 +48,7 @@ from app.schemas.reliability import (
     SystemReliability,
     VariableSensitivity,
 )
+from app.services.bridges import limit_for
 from app.surrogate import Surrogate
 
 #: The range every sampled input is truncated to: the passage ranges, with damping at least

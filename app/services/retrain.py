@@ -22,13 +22,14 @@ import uuid
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import desc, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from app.audit import audit
 from app.errors import Conflict, DomainError, InvalidInput, InvalidModel, NotFound
-from app.orm import JOB_ACTIVE_STATES, JobRow, ModelRow, utcnow
+from app.orm import JOB_ACTIVE_STATES, JobRow, utcnow
+from app.repositories import models as model_repo
+from app.repositories import retrain_jobs as repo
 from app.runtime import Runtime
 from app.schemas.bridges import BRIDGE_RANGES, BridgeOut
 from app.schemas.models import JobOut, RetrainIn
@@ -59,8 +60,7 @@ def to_out(row: JobRow) -> JobOut:
 def next_version(session: Session, models_dirs: list[Path], bridge_id: str) -> str:
     """Smallest integer version above every registered, job or on-disk version of the bridge
     (on disk: in any of ``models_dirs``)."""
-    names = set(session.scalars(select(ModelRow.version).where(ModelRow.bridge_id == bridge_id)))
-    names |= set(session.scalars(select(JobRow.version).where(JobRow.bridge_id == bridge_id)))
+    names = model_repo.versions(session, bridge_id) | repo.versions(session, bridge_id)
     for models_dir in models_dirs:
         bridge_dir = models_dir / bridge_id
         if bridge_dir.is_dir():
@@ -107,7 +107,7 @@ def active_model_dir(session: Session, bridge: BridgeOut) -> Path | None:
     """Directory of the bridge's active model (what a candidate must not be worse than)."""
     if bridge.active_model_version is None:
         return None
-    row = session.get(ModelRow, (bridge.id, bridge.active_model_version))
+    row = model_repo.get(session, bridge.id, bridge.active_model_version)
     return None if row is None else Path(row.path)
 
 
@@ -154,11 +154,7 @@ def start(session: Session, rt: Runtime, req: RetrainIn) -> JobOut:
         A retrain of this bridge is already queued or running.
     """
     bridge, config = campaign_bridge(rt, req.bridge_id)
-    running = session.scalar(
-        select(JobRow.id).where(
-            JobRow.bridge_id == req.bridge_id, JobRow.status.in_(JOB_ACTIVE_STATES)
-        )
-    )
+    running = repo.active_id(session, req.bridge_id)
     if running is not None:
         raise Conflict(f"a retrain of bridge {req.bridge_id!r} is already active (job {running})")
     version = next_version(session, model_dirs(rt.settings), req.bridge_id)
@@ -173,7 +169,7 @@ def start(session: Session, rt: Runtime, req: RetrainIn) -> JobOut:
         version=version,
         created_at=utcnow(),
     )
-    session.add(row)
+    repo.add(session, row)
     try:
         session.commit()
     except IntegrityError:
@@ -208,14 +204,14 @@ def finish(rt: Runtime, job_id: str, outcome: str, payload: str) -> None:
             if fail_active(session, reason, [job_id]):
                 audit("job.failed", job_id=job_id, error=reason)
     with rt.sessions() as session:
-        job = session.get(JobRow, job_id)
+        job = repo.get(session, job_id)
         if job is not None:
             discard_unregistered(session, rt.settings, job)
 
 
 def _finish(rt: Runtime, job_id: str, outcome: str, payload: str) -> None:
     with rt.sessions() as session:
-        job = session.get(JobRow, job_id)
+        job = repo.get(session, job_id)
         if job is None:
             return
         status, error, metrics, gate = "failed", None, None, None
@@ -238,10 +234,7 @@ def _finish(rt: Runtime, job_id: str, outcome: str, payload: str) -> None:
                                   "metrics": metrics, "gate": gate, "finished_at": utcnow()}
         if status != "failed":
             values["progress"] = 1.0
-        ended = session.execute(
-            update(JobRow).where(JobRow.id == job_id, JobRow.status.in_(JOB_ACTIVE_STATES))
-            .values(**values)
-        ).rowcount  # type: ignore[attr-defined]
+        ended = repo.end_if_active(session, job_id, values)
         session.commit()
         if ended:
             audit(f"job.{status}", job_id=job_id, bridge_id=job.bridge_id, version=job.version,
@@ -251,10 +244,7 @@ def _finish(rt: Runtime, job_id: str, outcome: str, payload: str) -> None:
 def _claim(session: Session, job_id: str) -> bool:
     """Mark a ``running`` job as registering its model (no longer cancellable); ``False``
     when it is not running any more (failed by a restart, cancelled)."""
-    claimed = session.execute(
-        update(JobRow).where(JobRow.id == job_id, JobRow.status == "running")
-        .values(message=REGISTERING)
-    ).rowcount  # type: ignore[attr-defined]
+    claimed = repo.claim_running(session, job_id, REGISTERING)
     session.commit()
     return bool(claimed)
 
@@ -264,7 +254,7 @@ def discard_unregistered(session: Session, settings: Settings, job: JobRow) -> N
     (a worker cut short after its export), so that no later scan registers it."""
     if job.status in ("succeeded", *JOB_ACTIVE_STATES):
         return
-    if session.get(ModelRow, (job.bridge_id, job.version)) is not None:
+    if model_repo.get(session, job.bridge_id, job.version) is not None:
         return
     leftover = settings.retrained_models_dir / job.bridge_id / job.version
     if leftover.is_dir():
@@ -275,8 +265,7 @@ def discard_unregistered(session: Session, settings: Settings, job: JobRow) -> N
 
 def discard_all_unregistered(session: Session, settings: Settings) -> None:
     """:func:`discard_unregistered` for every job that ended without success (start-up)."""
-    ended = select(JobRow).where(JobRow.status.in_(("failed", "rejected", "cancelled")))
-    for job in session.scalars(ended):
+    for job in repo.ended_without_success(session):
         discard_unregistered(session, settings, job)
 
 
@@ -310,7 +299,7 @@ def _register(
 
 def get(session: Session, job_id: str) -> JobOut:
     """One job."""
-    row = session.get(JobRow, job_id)
+    row = repo.get(session, job_id)
     if row is None:
         raise NotFound(f"job {job_id!r} not found")
     return to_out(row)
@@ -320,12 +309,7 @@ def list_jobs(
     session: Session, bridge_id: str | None, status: str | None, limit: int
 ) -> list[JobOut]:
     """Jobs, newest first, optionally of one bridge and in one state."""
-    stmt = select(JobRow).order_by(desc(JobRow.created_at), desc(JobRow.id)).limit(limit)
-    if bridge_id is not None:
-        stmt = stmt.where(JobRow.bridge_id == bridge_id)
-    if status is not None:
-        stmt = stmt.where(JobRow.status == status)
-    return [to_out(row) for row in session.scalars(stmt)]
+    return [to_out(row) for row in repo.newest(session, bridge_id, status, limit)]
 
 
 def cancel(session: Session, rt: Runtime, job_id: str) -> JobOut:
@@ -338,14 +322,9 @@ def cancel(session: Session, rt: Runtime, job_id: str) -> JobOut:
     Conflict
         The job has ended already, or is registering its model.
     """
-    cancelled = session.execute(
-        update(JobRow)
-        .where(JobRow.id == job_id, JobRow.status.in_(JOB_ACTIVE_STATES),
-               JobRow.message != REGISTERING)
-        .values(status="cancelled", message="cancelled", finished_at=utcnow())
-    ).rowcount  # type: ignore[attr-defined]
+    cancelled = repo.cancel_if_active(session, job_id, REGISTERING, utcnow())
     session.commit()
-    row = session.get(JobRow, job_id)
+    row = repo.get(session, job_id)
     if row is None:
         raise NotFound(f"job {job_id!r} not found")
     if not cancelled:
@@ -362,11 +341,6 @@ def cancel(session: Session, rt: Runtime, job_id: str) -> JobOut:
 
 def fail_active(session: Session, reason: str, job_ids: list[str] | None = None) -> int:
     """Mark queued/running jobs (all, or ``job_ids``) failed; returns how many."""
-    stmt = update(JobRow).where(JobRow.status.in_(JOB_ACTIVE_STATES))
-    if job_ids is not None:
-        stmt = stmt.where(JobRow.id.in_(job_ids))
-    result = session.execute(
-        stmt.values(status="failed", error=reason, message="failed", finished_at=utcnow())
-    )
+    failed = repo.fail_active(session, reason, job_ids, utcnow())
     session.commit()
-    return int(result.rowcount)  # type: ignore[attr-defined]
+    return failed

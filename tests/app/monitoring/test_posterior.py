@@ -8,7 +8,7 @@ from scipy import stats
 
 from app.monitoring import posterior
 from app.monitoring.posterior import StateGrid
-from app.schemas.bridges import SensorNoise
+from app.monitoring.residuals import SensorNoise
 from app.surrogate import Surrogate
 from tests.app.conftest import SHIPPED_MODELS
 
