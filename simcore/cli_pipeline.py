@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import pickle
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -123,7 +122,8 @@ def cmd_stream(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def cmd_train(args: argparse.Namespace) -> dict[str, Any]:
-    """Train the predictive surrogate; print held-out metrics; save the bundle."""
+    """Train the predictive surrogate; print held-out metrics; save the bundle (``.npz``)."""
+    from simcore.surrogate.bundle import save_bundle
     from simcore.surrogate.training import train_surrogate
 
     trained = train_surrogate(
@@ -135,8 +135,7 @@ def cmd_train(args: argparse.Namespace) -> dict[str, Any]:
         seed=args.seed,
     )
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    with open(args.out, "wb") as handle:
-        pickle.dump(trained, handle)
+    save_bundle(trained, Path(args.out))
     return {
         "bundle": args.out,
         "features": trained.features,
@@ -154,13 +153,10 @@ def cmd_export(args: argparse.Namespace) -> dict[str, Any]:
     A bundle that fails the gate is not written (exit status 2, the reasons on stderr).
     """
     from simcore.surrogate.artifact import write_artifact
+    from simcore.surrogate.bundle import load_bundle
     from simcore.surrogate.gate import check
 
-    try:
-        with open(args.bundle, "rb") as handle:
-            trained = pickle.load(handle)
-    except OSError as exc:
-        raise ValueError(f"cannot read bundle {args.bundle}: {exc.strerror}") from exc
+    trained = load_bundle(Path(args.bundle))
     gate = None
     if args.gate_dataset:
         gate = check(trained, Path(args.gate_dataset),
@@ -181,9 +177,9 @@ def cmd_worst_points(args: argparse.Namespace) -> dict[str, Any]:
     whether the surrogate or the one irregularity sample was off.
     """
     from simcore.montecarlo.dataset import read_dataset
+    from simcore.surrogate.bundle import load_bundle
 
-    with open(args.bundle, "rb") as handle:
-        trained = pickle.load(handle)
+    trained = load_bundle(Path(args.bundle))
     dataset = read_dataset(Path(args.dataset))
     x = dataset.matrix(list(PARAMETER_COLUMNS))
     output = trained.outputs.index(args.output)
@@ -269,7 +265,8 @@ def add_pipeline_commands(subparsers: argparse._SubParsersAction) -> None:
 
     train = subparsers.add_parser("train", help="train the predictive surrogate")
     train.add_argument("dataset")
-    train.add_argument("--out", required=True, help="pickled bundle for `export`")
+    train.add_argument("--out", required=True,
+                       help="bundle for `export` and `worst-points` (data-only .npz)")
     train.add_argument(
         "--outputs", help=f"comma list (default: those of {','.join(DEFAULT_OUTPUTS)} present)"
     )
@@ -285,7 +282,7 @@ def add_pipeline_commands(subparsers: argparse._SubParsersAction) -> None:
     train.set_defaults(func=dispatch, pipeline_handler=cmd_train)
 
     export = subparsers.add_parser("export", help="write model.onnx + card.json")
-    export.add_argument("bundle")
+    export.add_argument("bundle", help="bundle of `train` (.npz)")
     export.add_argument("--bridge-id", required=True)
     export.add_argument("--version", required=True)
     export.add_argument("--models-dir", default="models")
@@ -296,7 +293,7 @@ def add_pipeline_commands(subparsers: argparse._SubParsersAction) -> None:
     export.set_defaults(func=dispatch, pipeline_handler=cmd_export)
 
     worst = subparsers.add_parser("worst-points", help="fresh passages a bundle predicts worst")
-    worst.add_argument("bundle")
+    worst.add_argument("bundle", help="bundle of `train` (.npz)")
     worst.add_argument("--dataset", required=True, help="fresh dataset")
     worst.add_argument("--output", default="max_midspan_displacement_m")
     worst.add_argument("--n", type=int, default=5)

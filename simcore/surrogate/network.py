@@ -15,6 +15,7 @@ so that it takes and returns raw SI values. The flat parameter vector is ordered
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -131,6 +132,20 @@ class TanhNetwork:
         """Build from a flat parameter vector (copied)."""
         w1, b1, w2, b2 = unpack(params.copy(), x_scaling.data_min.size, n_hidden)
         return cls(x_scaling, y_scaling, w1, b1, w2, b2)
+
+    def to_state(self) -> dict[str, Any]:
+        """Scalings and weights as arrays (the bundle's form, :mod:`simcore.surrogate.bundle`)."""
+        return {"x_scaling": self.x_scaling.to_state(), "y_scaling": self.y_scaling.to_state(),
+                "w1": self.w1, "b1": self.b1, "w2": self.w2, "b2": np.array(self.b2)}
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> TanhNetwork:
+        """Inverse of :meth:`to_state`."""
+        return cls(MinMaxScaling.from_state(state["x_scaling"]),
+                   MinMaxScaling.from_state(state["y_scaling"]),
+                   np.asarray(state["w1"], dtype=np.float64),
+                   np.asarray(state["b1"], dtype=np.float64),
+                   np.asarray(state["w2"], dtype=np.float64), float(state["b2"]))
 
     @property
     def n_hidden(self) -> int:

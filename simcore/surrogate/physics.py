@@ -170,6 +170,12 @@ class PhysicsScaling:
             "unsprung_mass_kg": self.unsprung_mass_kg,
         }
 
+    @classmethod
+    def from_dict(cls, data: dict[str, float]) -> PhysicsScaling:
+        """Inverse of :meth:`to_dict`."""
+        return cls(**{name: float(data[name]) for name in (
+            "frequency_coeff", "car_length_m", "static_coeff", "unsprung_mass_kg")})
+
 
 __all__ = [
     "OUTPUT_REFERENCES",

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -89,6 +90,37 @@ class OutputModel:
     log_variance: TanhNetwork
     mean_bounds: tuple[float, float]
     log_variance_bounds: tuple[float, float]
+
+    def to_state(self) -> dict[str, Any]:
+        """JSON values and arrays (the bundle's form, :mod:`simcore.surrogate.bundle`)."""
+        return {
+            "name": self.name, "kind": self.kind, "columns": list(self.columns),
+            "power_law": self.power_law,
+            "mean": self.mean.to_state(), "log_variance": self.log_variance.to_state(),
+            "mean_bounds": np.array(self.mean_bounds),
+            "log_variance_bounds": np.array(self.log_variance_bounds),
+        }
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> OutputModel:
+        """Inverse of :meth:`to_state`.
+
+        Raises
+        ------
+        ValueError
+            For an unknown reference kind.
+        """
+        kind = state["kind"]
+        if kind not in REFERENCE_INPUTS:
+            raise ValueError(f"output {state['name']!r}: unknown reference kind {kind!r}")
+        mean_low, mean_high = state["mean_bounds"]
+        var_low, var_high = state["log_variance_bounds"]
+        return cls(
+            str(state["name"]), kind, tuple(int(c) for c in state["columns"]),
+            np.asarray(state["power_law"], dtype=np.float64),
+            TanhNetwork.from_state(state["mean"]), TanhNetwork.from_state(state["log_variance"]),
+            (float(mean_low), float(mean_high)), (float(var_low), float(var_high)),
+        )
 
     def correction(self, uc: FloatArray) -> FloatArray:
         """:math:`n_\\mu(u_c)`, clipped to its training range."""
@@ -300,6 +332,49 @@ class PredictiveSurrogate(RegressorMixin, BaseEstimator):
         """
         expected = self.predict_distribution(X).expected
         return expected[:, 0] if self._one_d_target else expected
+
+    def to_state(self) -> dict[str, Any]:
+        """Parameters and fitted state as JSON values and arrays (:mod:`simcore.surrogate.bundle`).
+
+        Raises
+        ------
+        sklearn.exceptions.NotFittedError
+            Before :meth:`fit`.
+        """
+        check_is_fitted(self, "models_")
+        params = {name: value for name, value in self.get_params().items() if name != "physics"}
+        return {
+            "params": {**params, "outputs": list(self.outputs)},
+            "physics": None if self.physics is None else self.physics.to_dict(),
+            "fitted_physics": self.physics_.to_dict(),
+            "models": [model.to_state() for model in self.models_],
+            "surrogate_log_std": self.surrogate_log_std_,
+            "one_d_target": self._one_d_target,
+        }
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> PredictiveSurrogate:
+        """The fitted surrogate of :meth:`to_state`: same predictions to the last bit.
+
+        Raises
+        ------
+        ValueError
+            If the outputs, output models and :math:`\\sigma_e` differ in number.
+        """
+        params = state["params"]
+        physics = state["physics"]
+        model = cls(physics=None if physics is None else PhysicsScaling.from_dict(physics),
+                    **{**params, "outputs": tuple(params["outputs"])})
+        model.physics_ = PhysicsScaling.from_dict(state["fitted_physics"])
+        model.models_ = [OutputModel.from_state(item) for item in state["models"]]
+        model.surrogate_log_std_ = np.asarray(state["surrogate_log_std"], dtype=np.float64)
+        model._one_d_target = bool(state["one_d_target"])
+        model.n_features_in_ = len(PARAMETER_COLUMNS)
+        sizes = {len(model.outputs), len(model.models_), model.surrogate_log_std_.size}
+        if len(sizes) != 1:
+            raise ValueError(f"{len(model.outputs)} outputs, {len(model.models_)} output models "
+                             f"and {model.surrogate_log_std_.size} surrogate errors")
+        return model
 
     def __sklearn_tags__(self) -> Tags:
         """Positive inputs and targets, one or more outputs."""

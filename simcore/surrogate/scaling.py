@@ -34,6 +34,16 @@ class MinMaxScaling:
         """Column ranges of ``data`` (shape ``(n, k)``)."""
         return cls(data.min(axis=0).astype(float), data.max(axis=0).astype(float))
 
+    def to_state(self) -> dict[str, FloatArray]:
+        """The column ranges as arrays (the bundle's form, :mod:`simcore.surrogate.bundle`)."""
+        return {"data_min": self.data_min, "data_max": self.data_max}
+
+    @classmethod
+    def from_state(cls, state: dict[str, FloatArray]) -> MinMaxScaling:
+        """Inverse of :meth:`to_state`."""
+        return cls(np.asarray(state["data_min"], dtype=np.float64),
+                   np.asarray(state["data_max"], dtype=np.float64))
+
     @property
     def gain(self) -> FloatArray:
         """Scale factor :math:`g` per column [1/unit]."""

@@ -89,6 +89,51 @@ class TrainedSurrogate:
         """Expected responses ``(n, n_outputs)`` for raw features ``(n, n_features)``."""
         return self.estimator.predict(x)
 
+    def to_state(self) -> dict[str, Any]:
+        """Everything above as JSON values and arrays (:mod:`simcore.surrogate.bundle`)."""
+        return {
+            "estimator": self.estimator.to_state(),
+            "features": self.features,
+            "outputs": self.outputs,
+            "metrics": self.metrics,
+            "dataset": self.dataset,
+            "hyperparameters": self.hyperparameters,
+            "bridge": self.bridge,
+            "irregularity": self.irregularity,
+            "units": self.units,
+            "envelope": {name: list(bounds) for name, bounds in self.envelope.items()},
+            "data_ranges": {name: list(bounds) for name, bounds in self.data_ranges.items()},
+        }
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> TrainedSurrogate:
+        """Inverse of :meth:`to_state`.
+
+        Raises
+        ------
+        ValueError
+            If the estimator's state is inconsistent
+            (:meth:`PredictiveSurrogate.from_state`) or its outputs are not ``outputs``.
+        """
+        trained = cls(
+            estimator=PredictiveSurrogate.from_state(state["estimator"]),
+            features=list(state["features"]),
+            outputs=list(state["outputs"]),
+            metrics=state["metrics"],
+            dataset=state["dataset"],
+            hyperparameters=state["hyperparameters"],
+            bridge=state["bridge"],
+            irregularity=state["irregularity"],
+            units=state["units"],
+            envelope={name: (float(lo), float(hi)) for name, (lo, hi) in state["envelope"].items()},
+            data_ranges={name: (float(lo), float(hi))
+                         for name, (lo, hi) in state["data_ranges"].items()},
+        )
+        if list(trained.estimator.outputs) != trained.outputs:
+            raise ValueError(f"the estimator's outputs {list(trained.estimator.outputs)} are not "
+                             f"{trained.outputs}")
+        return trained
+
 
 def available_outputs(dataset: Dataset, outputs: Sequence[str] = DEFAULT_OUTPUTS) -> list[str]:
     """The ``outputs`` that have a finite value on every successful sample of ``dataset``."""

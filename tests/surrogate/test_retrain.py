@@ -49,7 +49,7 @@ def test_retrain_exports_a_gated_version_and_refuses_a_worse_one(tmp_path) -> No
 def test_cli_train_then_export(tmp_path, small_dataset, capsys) -> None:
     """``simcore train`` then ``export`` through the CLI's ``main`` in this process (each
     ``python -m simcore`` would spend seconds importing; tests/cli runs the module itself)."""
-    bundle = tmp_path / "bundle.pkl"
+    bundle = tmp_path / "bundle.npz"
     status = main(["train", str(small_dataset), "--out", str(bundle), "--hidden", "4"])
     out, err = capsys.readouterr()
     assert status == 0, err
