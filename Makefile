@@ -68,13 +68,13 @@ paper-model: install
 	$(GEN) --plan scatter --n-samples 20 --seed 0 --out $(PAPER)/scatter-n20-seed0.csv
 	$(GEN) --plan points --points $(PAPER)/extended-points.json --n-samples 200 --seed 7 \
 		--out $(PAPER)/extended-n200-seed7.csv
-	$(BIN)/python -m simcore train $(PAPER)/envelope-n2000-seed1.csv --seed 0 --out .venv/paper-23m-v1.pkl
-	$(BIN)/python -m simcore worst-points .venv/paper-23m-v1.pkl --dataset $(PAPER)/envelope-n300-seed102.csv \
+	$(BIN)/python -m simcore train $(PAPER)/envelope-n2000-seed1.csv --seed 0 --out .venv/paper-23m-v1.npz
+	$(BIN)/python -m simcore worst-points .venv/paper-23m-v1.npz --dataset $(PAPER)/envelope-n300-seed102.csv \
 		--n 5 --out $(PAPER)/worst-points.json
 	$(GEN) --plan points --points $(PAPER)/worst-points.json --n-samples 100 --seed 8 \
 		--out $(PAPER)/worst-n100-seed8.csv
 	rm -rf models/paper-23m/1
-	$(BIN)/python -m simcore export .venv/paper-23m-v1.pkl --bridge-id paper-23m --version 1 --models-dir models \
+	$(BIN)/python -m simcore export .venv/paper-23m-v1.npz --bridge-id paper-23m --version 1 --models-dir models \
 		--gate-dataset $(PAPER)/envelope-n300-seed102.csv --description "$(PAPER_MODEL_DESCRIPTION)"
 	$(GEN) --plan table3 --n-samples 2000 --seed 0 --out $(PAPER)/table3-n2000-seed0.csv
 	$(BIN)/python -m simcore stream --n 200 --seed 401 --e-factor 1.0 --workers 2 --out models/paper-23m/streams/healthy-n200-seed401.jsonl
