@@ -19,14 +19,62 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from scipy import special
 
+from app.bounds import Bounds
 from app.errors import InvalidInput
-from app.schemas.common import Range
-from app.schemas.exceedance import Fixed, LogNormal, Normal, TruncatedNormal, Uniform
 
+
+@dataclass(frozen=True)
+class Normal:
+    """Normal distribution (mean, std in the variable's unit)."""
+
+    distribution: ClassVar[str] = "normal"
+    mean: float
+    std: float
+
+
+@dataclass(frozen=True)
+class TruncatedNormal:
+    """Normal truncated to ``[low, high]`` (either bound ``None``: not truncated there)."""
+
+    distribution: ClassVar[str] = "truncated_normal"
+    mean: float
+    std: float
+    low: float | None
+    high: float | None
+
+
+@dataclass(frozen=True)
+class Uniform:
+    """Uniform on ``[low, high]``."""
+
+    distribution: ClassVar[str] = "uniform"
+    low: float
+    high: float
+
+
+@dataclass(frozen=True)
+class LogNormal:
+    """Lognormal given by the mean and std of the variable itself (not of its log)."""
+
+    distribution: ClassVar[str] = "lognormal"
+    mean: float
+    std: float
+
+
+@dataclass(frozen=True)
+class Fixed:
+    """A deterministic value."""
+
+    distribution: ClassVar[str] = "fixed"
+    value: float
+
+
+#: A requested input distribution (``distribution`` names its kind as the API does).
 Dist = Normal | TruncatedNormal | Uniform | LogNormal | Fixed
 
 #: Largest probability a distribution may put outside the physical range before it is refused.
@@ -83,7 +131,6 @@ class Marginal:
     w_high: float
     truncated_mass: float
     unphysical_mass: float
-    given: dict[str, float | str | None]
 
     def _score(self, x: np.ndarray) -> np.ndarray:
         """Normal score of the (untruncated) base distribution at ``x``."""
@@ -133,7 +180,7 @@ class Marginal:
                                   + 1.0 - self.cdf(high))))
 
 
-def make_marginal(name: str, dist: Dist, physical: Range) -> Marginal | float:
+def make_marginal(name: str, dist: Dist, physical: Bounds) -> Marginal | float:
     """The :class:`Marginal` of ``dist`` (a ``float`` for a fixed value), physically checked.
 
     Raises
@@ -151,13 +198,12 @@ def make_marginal(name: str, dist: Dist, physical: Range) -> Marginal | float:
             raise InvalidInput(f"{where}: value {dist.value:.6g} is outside the physically "
                                f"possible range {physical.text()}")
         return float(dist.value)
-    given = dist.model_dump()
     if isinstance(dist, Uniform):
         if not (physical.contains(dist.low) and physical.contains(dist.high)):
             raise InvalidInput(f"{where}: uniform [{dist.low:.6g}, {dist.high:.6g}] reaches "
                                f"outside the physically possible range {physical.text()}")
         return Marginal(name, "uniform", dist.low, dist.high, dist.low, dist.high,
-                        -math.inf, math.inf, 0.0, 0.0, given)
+                        -math.inf, math.inf, 0.0, 0.0)
     if isinstance(dist, LogNormal):
         try:
             loc, scale = lognormal_parameters(dist.mean, dist.std)
@@ -175,7 +221,7 @@ def make_marginal(name: str, dist: Dist, physical: Range) -> Marginal | float:
         raise InvalidInput(f"{where}: the truncation bounds leave nothing inside the "
                            f"physically possible range {physical.text()}")
     base = Marginal(name, kind, loc, scale, -math.inf, math.inf, -math.inf, math.inf, 0.0,
-                    0.0, given)
+                    0.0)
     w_low = float(base._score(np.asarray(low))) if low > -math.inf else -math.inf
     w_high = float(base._score(np.asarray(high))) if high < math.inf else math.inf
     inside = float(special.ndtr(w_high) - special.ndtr(w_low))
@@ -198,4 +244,4 @@ def make_marginal(name: str, dist: Dist, physical: Range) -> Marginal | float:
             f"{MAX_UNPHYSICAL_MASS:.0%} is cut off); choose one that stays inside it"
         )
     return Marginal(name, kind, loc, scale, low, high, w_low, w_high, 1.0 - inside,
-                    unphysical, given)
+                    unphysical)

@@ -21,6 +21,7 @@ from pydantic import (
 from pydantic.json_schema import JsonSchemaValue
 from pydantic_core import PydanticCustomError, core_schema
 
+from app.bounds import Bounds
 from app.errors import PROBLEM_MEDIA_TYPE
 
 
@@ -44,30 +45,13 @@ def with_examples(*examples: dict[str, Any]) -> ConfigDict:
 
 
 @dataclass(frozen=True)
-class Range:
+class Range(Bounds):
     """``Annotated`` marker: the number must lie in an interval, else one clear message.
 
     Pydantic's own ``ge``/``le`` errors name only the violated bound; this names the whole
     range, e.g. ``Input should be in [0.0001, 0.01]`` (``(`` and ``)`` mark open ends). The
     OpenAPI schema gets the same ``minimum``/``maximum`` (``exclusive...`` for open ends).
     """
-
-    low: float
-    high: float
-    low_open: bool = False
-    high_open: bool = False
-
-    def text(self) -> str:
-        """The interval, e.g. ``(0, 200]``."""
-        left = "(" if self.low_open else "["
-        right = ")" if self.high_open else "]"
-        return f"{left}{self.low:.6g}, {self.high:.6g}{right}"
-
-    def contains(self, value: float) -> bool:
-        """Whether ``value`` lies in the interval."""
-        above = value > self.low if self.low_open else value >= self.low
-        below = value < self.high if self.high_open else value <= self.high
-        return above and below
 
     def _check(self, value: float) -> float:
         if not self.contains(value):

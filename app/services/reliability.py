@@ -19,9 +19,9 @@ import numpy as np
 from app.errors import InvalidInput
 from app.evaluation import output_unit
 from app.limits import limit_basis_for
-from app.reliability import methods
+from app.reliability import marginals, methods
 from app.reliability.inputs import InputModel
-from app.reliability.marginals import Dist, Marginal, make_marginal
+from app.reliability.marginals import Marginal, make_marginal
 from app.reliability.period import (
     STATE_FEATURES,
     any_exceedance_per_passage,
@@ -32,7 +32,7 @@ from app.reliability.targets import target_reliability_index
 from app.runtime import Runtime
 from app.schemas.bridges import BridgeOut
 from app.schemas.common import Range
-from app.schemas.exceedance import TABLE3, Fixed, Normal
+from app.schemas.exceedance import TABLE3, Fixed, LogNormal, Normal, TruncatedNormal, Uniform
 from app.schemas.passages import PASSAGE_RANGES
 from app.schemas.reliability import (
     CriterionReliability,
@@ -58,6 +58,8 @@ SAMPLING_RANGES: dict[str, Range] = {
     **PASSAGE_RANGES,
     "damping_ratio": Range(0.001, 0.5, high_open=True),
 }
+#: A requested input distribution (API schema).
+Dist = Normal | TruncatedNormal | Uniform | LogNormal | Fixed
 #: Share of the input probability outside the validated domain that ``strict`` refuses.
 STRICT_DOMAIN_MASS = 0.01
 #: Largest crude Monte-Carlo run ``auto`` chooses (evaluations); beyond, importance sampling.
@@ -78,6 +80,19 @@ def preset_distributions(bridge: BridgeOut, preset: str) -> dict[str, Dist]:
         "damping_ratio": Normal(distribution="normal", mean=bridge.damping_ratio,
                                 std=bridge.damping_ratio_std),
     }
+
+
+def plain_distribution(dist: Dist) -> marginals.Dist:
+    """The reliability domain's value of a requested distribution."""
+    if isinstance(dist, Fixed):
+        return marginals.Fixed(dist.value)
+    if isinstance(dist, Uniform):
+        return marginals.Uniform(dist.low, dist.high)
+    if isinstance(dist, LogNormal):
+        return marginals.LogNormal(dist.mean, dist.std)
+    if isinstance(dist, TruncatedNormal):
+        return marginals.TruncatedNormal(dist.mean, dist.std, dist.low, dist.high)
+    return marginals.Normal(dist.mean, dist.std)
 
 
 def build_inputs(
@@ -103,7 +118,7 @@ def build_inputs(
     marginals: dict[str, Marginal] = {}
     fixed: dict[str, float] = {}
     for name, dist in dists.items():
-        made = make_marginal(name, dist, SAMPLING_RANGES[name])
+        made = make_marginal(name, plain_distribution(dist), SAMPLING_RANGES[name])
         if isinstance(made, Marginal):
             marginals[name] = made
         else:

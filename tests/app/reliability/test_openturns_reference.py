@@ -16,17 +16,23 @@ import numpy as np
 import openturns as ot
 import pytest
 
+from app.bounds import Bounds
 from app.reliability import methods
-from app.reliability.marginals import Marginal, make_marginal
-from app.schemas.common import Range
-from app.schemas.exceedance import LogNormal, Normal, TruncatedNormal, Uniform
+from app.reliability.marginals import (
+    LogNormal,
+    Marginal,
+    Normal,
+    TruncatedNormal,
+    Uniform,
+    make_marginal,
+)
 
-ANYWHERE = Range(-1e12, 1e12)
+ANYWHERE = Bounds(-1e12, 1e12)
 DISTS = [
-    LogNormal(distribution="lognormal", mean=14.0, std=2.0),
-    Normal(distribution="normal", mean=3.0, std=0.6),
-    Uniform(distribution="uniform", low=1.0, high=2.0),
-    TruncatedNormal(distribution="truncated_normal", mean=1.0, std=0.3, low=0.5, high=2.0),
+    LogNormal(mean=14.0, std=2.0),
+    Normal(mean=3.0, std=0.6),
+    Uniform(low=1.0, high=2.0),
+    TruncatedNormal(mean=1.0, std=0.3, low=0.5, high=2.0),
 ]
 
 

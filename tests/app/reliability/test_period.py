@@ -8,14 +8,13 @@ import numpy as np
 import pytest
 from scipy import integrate, special, stats
 
+from app.bounds import Bounds
 from app.reliability.inputs import InputModel
-from app.reliability.marginals import Marginal, make_marginal
+from app.reliability.marginals import Marginal, Normal, make_marginal
 from app.reliability.period import any_exceedance_per_passage, period_probabilities
-from app.schemas.common import Range
-from app.schemas.exceedance import Normal
 
 FEATURES = ("elastic_modulus_pa", "damping_ratio", "carbody_mass_kg", "speed_kmh")
-ANYWHERE = Range(-1e15, 1e15)
+ANYWHERE = Bounds(-1e15, 1e15)
 #: ln y = SLOPE * u_E + SPEED_SLOPE * u_v, scatter SIGMA_A, E ~ N(0, 1), speed ~ N(0, 1).
 SLOPE, SPEED_SLOPE, SIGMA_A = 0.8, 0.3, 0.5
 
@@ -27,7 +26,7 @@ def _pdf(u: float) -> float:
 def _inputs() -> InputModel:
     marginals = {}
     for name in ("elastic_modulus_pa", "speed_kmh"):
-        m = make_marginal(name, Normal(distribution="normal", mean=0.0, std=1.0), ANYWHERE)
+        m = make_marginal(name, Normal(mean=0.0, std=1.0), ANYWHERE)
         assert isinstance(m, Marginal)
         marginals[name] = m
     return InputModel(FEATURES, marginals, {"damping_ratio": 0.02, "carbody_mass_kg": 4e4},
