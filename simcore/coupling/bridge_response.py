@@ -325,6 +325,19 @@ def lowpass(signal: np.ndarray, dt: float, cutoff_hz: float, *, order: int = FIL
     return np.moveaxis(scipy.signal.sosfiltfilt(sos, by_column, axis=-1), -1, 0)
 
 
+#: Decay (e-folds) of a low-pass filter's start-up transient counted as gone: e^-30 ~ 1e-13.
+SETTLE_E_FOLDS = 30.0
+
+
+def settle_steps(dt: float, cutoff_hz: float, *, order: int = FILTER_ORDER) -> int:
+    r"""Steps after which the start-up transient of :func:`lowpass` has decayed by
+    e^-:data:`SETTLE_E_FOLDS`: its slowest pole decays at :math:`2 \pi f_c \sin(\pi / 2n)`
+    [1/s] (Butterworth of order n), so filtering a record from that many steps before the
+    values wanted gives them as the whole record would, to ~1e-13 relative."""
+    rate = 2.0 * np.pi * cutoff_hz * np.sin(np.pi / (2 * order))
+    return int(np.ceil(SETTLE_E_FOLDS / rate / dt))
+
+
 @lru_cache(maxsize=64)
 def _butter_sos(order: int, wn: float) -> np.ndarray:
     """Second-order sections of the Butterworth low-pass (the design costs more than a

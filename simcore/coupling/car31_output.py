@@ -20,7 +20,7 @@ import logging
 
 import numpy as np
 
-from simcore.coupling.bridge_response import lowpass
+from simcore.coupling.bridge_response import lowpass, settle_steps
 from simcore.coupling.car31_system import CarResponse, PassageSetup, global_forces
 from simcore.result import VehicleOutput
 from simcore.vehicle.train import WHEELSETS_PER_CAR
@@ -45,8 +45,10 @@ def vehicle_indices(vehicle: CarResponse, setup: PassageSetup) -> dict[str, floa
     """Wheel unloading rate, derailment coefficient and car-body accelerations.
 
     Evaluated on every car's own window (approach, bridge, run-out), so the zero-phase filters
-    see the whole record of a wheel and no edge of the bridge grid. dP/P and Q/P use the wheel
-    forces low-passed at ``solver.wheel_force_cutoff_hz`` (raw values alongside), the car-body
+    see no edge of the bridge grid; each filter runs from :func:`settle_steps` before the
+    first on-bridge step (or the window start) to the window end, which gives the on-bridge
+    values of the whole window's filter to ~1e-13. dP/P and Q/P use the wheel forces
+    low-passed at ``solver.wheel_force_cutoff_hz`` (raw values alongside), the car-body
     accelerations the deck acceleration's filter (``basis.cutoff_hz``).
     """
     layout, basis = setup.layout, setup.context.basis
@@ -56,19 +58,25 @@ def vehicle_indices(vehicle: CarResponse, setup: PassageSetup) -> dict[str, floa
     on_local = basis.bridge.on_bridge(layout.local_x_m)
     # the maxima only look at the steps with a wheelset on the bridge (the filters see all)
     rows = np.flatnonzero(on_local.any(axis=1))
-    at = slice(rows[0], rows[-1] + 1) if rows.size else slice(None)
+    at = slice(rows[0], rows[-1] + 1) if rows.size else slice(0, layout.n_local)
     on = on_local[at, None, :]
     raw_p = (p0_cars + vehicle.dp_left, p0_cars + vehicle.dp_right)
     raw_h = (vehicle.h_left, vehicle.h_right)
     raw_unloading, raw_derail = _wheel_indices((raw_p[0][at], raw_p[1][at]),
                                                (raw_h[0][at], raw_h[1][at]), on, p0_cars)
+
+    def filtered_on_bridge(history: np.ndarray, cutoff: float) -> np.ndarray:
+        """The on-bridge steps ``at`` of ``history`` low-passed at ``cutoff`` [Hz]."""
+        start = max(0, at.start - settle_steps(layout.dt_s, cutoff))
+        return lowpass(history[start:], layout.dt_s, cutoff)[at.start - start:at.stop - start]
+
     if wheel_force_cutoff_hz is None:
         unloading, derail = raw_unloading, raw_derail
     else:  # one filter run for the four force histories (columns are filtered independently)
-        filtered = lowpass(np.stack(raw_p + raw_h, axis=-1), layout.dt_s, wheel_force_cutoff_hz)
-        p_left, p_right, h_left, h_right = np.moveaxis(filtered[at], -1, 0)
+        filtered = filtered_on_bridge(np.stack(raw_p + raw_h, axis=-1), wheel_force_cutoff_hz)
+        p_left, p_right, h_left, h_right = np.moveaxis(filtered, -1, 0)
         unloading, derail = _wheel_indices((p_left, p_right), (h_left, h_right), on, p0_cars)
-    floor = lowpass(vehicle.floor, layout.dt_s, cutoff_hz)[at]
+    floor = filtered_on_bridge(vehicle.floor, cutoff_hz)
     car_on = np.any(on[:, 0, :], axis=1)
     acc = np.where(car_on[:, None, None], np.abs(floor), 0.0)
     return {"max_wheel_unloading_rate": unloading,

@@ -354,7 +354,8 @@ def _eigen_filter(eigen: _EigenSystem, force: np.ndarray, x0: np.ndarray, n_batc
 
     ``force`` is :func:`_by_dof` of the load, ``x0`` the initial state ``(2n, n_batch)``;
     returns the state ``(2n, n_steps * n_batch)``. Products with the complex matrices are
-    split into real BLAS products.
+    split into real BLAS products; a component of a real eigenvalue runs as a real filter
+    (its column of V is real, so its imaginary part never reaches the state).
     """
     now, before = force[:, n_batch:], force[:, :-n_batch]
     g_re = eigen.b1[0] @ now + eigen.b0[0] @ before
@@ -366,6 +367,12 @@ def _eigen_filter(eigen: _EigenSystem, force: np.ndarray, x0: np.ndarray, n_batc
     y_im = np.empty_like(y_re)
     g = np.empty(g_re.shape[1:], dtype=complex)
     for j in range(lam.size):
+        if lam[j].imag == 0.0:  # a real component: real input and state, a real filter
+            out, _ = scipy.signal.lfilter([1.0], [1.0, -lam[j].real],
+                                          g_re[j].reshape(-1, n_batch), axis=0,
+                                          zi=(lam[j].real * y0[j].real)[None, :])
+            y_re[j, 0], y_re[j, 1:], y_im[j] = y0[j].real, out, 0.0
+            continue
         g.real, g.imag = g_re[j], g_im[j]
         out, _ = scipy.signal.lfilter([1.0], [1.0, -lam[j]], g.reshape(-1, n_batch), axis=0,
                                       zi=(lam[j] * y0[j])[None, :])
