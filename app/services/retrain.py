@@ -1,6 +1,6 @@
 """Retrain jobs: check the request, start (one per bridge), record outcomes, recover after a stop.
 
-A retrain must earn activation: the worker (``simcore.pipeline.retrain``) simulates a training
+A retrain must earn activation: the worker (``simcore.retrain.retrain``) simulates a training
 and an independent validation campaign on the bridge's full definition, trains a candidate and
 checks it against the activation gate and the bridge's active model. A candidate that fails
 the gate is never written; its job ends ``rejected`` with the gate's metrics and reasons, and
@@ -119,7 +119,7 @@ def worker_kwargs(
     active_model_dir: Path | None,
     scheduler: str | None = None,
 ) -> dict[str, Any]:
-    """Keyword arguments of ``simcore.pipeline.retrain`` for a job (``progress`` is added by
+    """Keyword arguments of ``simcore.retrain.retrain`` for a job (``progress`` is added by
     the worker); plain values, sent to the spawned process. ``scheduler`` (a Dask scheduler
     address, sent only when set) runs the campaigns on that cluster."""
     kwargs: dict[str, Any] = {
