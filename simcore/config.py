@@ -12,9 +12,18 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal, Self
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from simcore.vocabulary import IrregularitySpectrum, SolverMethod, TrainModel
 
@@ -126,8 +135,14 @@ class BridgeConfig(_Frozen):
         return self.density_kg_m3 * self.area_m2 + self.extra_mass_kg_m
 
 
-class TrainConfig(_Frozen):
-    """Train of identical four-axle cars (paper Table 1) or a simplified load model."""
+class TrainBase(_Frozen):
+    """Train of identical four-axle cars (paper Table 1): the keys every train model reads
+    (car geometry, masses and suspension; the load models take their axles from it).
+
+    ``train`` is one of :class:`Car31Train`, :class:`SprungMassTrain` and
+    :class:`MovingForceTrain`, chosen by ``model`` (``car31`` when omitted): the keys of one
+    model are rejected in another's config.
+    """
 
     model: TrainModel = "car31"
     n_cars: int = Field(8, ge=1, le=20)
@@ -174,14 +189,6 @@ class TrainConfig(_Frozen):
     creep_reference_wheel_load_n: PositiveFloat = 68.7e3
     #: Distance the train runs on rigid, irregular track before the first axle reaches the bridge.
     approach_length_m: float = Field(100.0, ge=0, le=2000)
-    # sprung_mass model (one mass on a spring and dashpot; massless contact point)
-    mass_kg: PositiveFloat = 5750.0
-    stiffness_n_m: PositiveFloat = 1.595e6
-    damping_n_s_m: float = Field(0.0, ge=0)
-    # moving_force model: explicit axles override the car31 geometry
-    axle_positions_m: tuple[float, ...] | None = None
-    axle_loads_n: tuple[float, ...] | None = None
-
     @field_validator("carbody_mass_kg")
     @classmethod
     def _positive_masses(cls, value: float | tuple[float, ...]) -> float | tuple[float, ...]:
@@ -191,11 +198,44 @@ class TrainConfig(_Frozen):
         return value
 
     @model_validator(mode="after")
-    def _consistent_lists(self) -> TrainConfig:
+    def _one_mass_per_car(self) -> Self:
         if isinstance(self.carbody_mass_kg, tuple) and len(self.carbody_mass_kg) != self.n_cars:
             raise ValueError(
                 f"carbody_mass_kg has {len(self.carbody_mass_kg)} values, n_cars is {self.n_cars}"
             )
+        return self
+
+    def carbody_masses_kg(self) -> tuple[float, ...]:
+        """Car-body mass of every car [kg]."""
+        if isinstance(self.carbody_mass_kg, tuple):
+            return self.carbody_mass_kg
+        return (float(self.carbody_mass_kg),) * self.n_cars
+
+
+class Car31Train(TrainBase):
+    """31-DOF cars with wheel-rail contact (the paper's vehicle model)."""
+
+    model: Literal["car31"] = "car31"
+
+
+class SprungMassTrain(TrainBase):
+    """One mass on a spring and dashpot with a massless contact point (the VBI benchmark)."""
+
+    model: Literal["sprung_mass"] = "sprung_mass"
+    mass_kg: PositiveFloat = 5750.0
+    stiffness_n_m: PositiveFloat = 1.595e6
+    damping_n_s_m: float = Field(0.0, ge=0)
+
+
+class MovingForceTrain(TrainBase):
+    """Constant axle loads: the car geometry's, or explicit axles that override it."""
+
+    model: Literal["moving_force"] = "moving_force"
+    axle_positions_m: tuple[float, ...] | None = None
+    axle_loads_n: tuple[float, ...] | None = None
+
+    @model_validator(mode="after")
+    def _explicit_axles(self) -> MovingForceTrain:
         if (self.axle_positions_m is None) != (self.axle_loads_n is None):
             raise ValueError("axle_positions_m and axle_loads_n must be given together")
         if self.axle_positions_m is not None and self.axle_loads_n is not None:
@@ -205,11 +245,27 @@ class TrainConfig(_Frozen):
                 raise ValueError("axle_positions_m are distances behind the first axle, >= 0")
         return self
 
-    def carbody_masses_kg(self) -> tuple[float, ...]:
-        """Car-body mass of every car [kg]."""
-        if isinstance(self.carbody_mass_kg, tuple):
-            return self.carbody_mass_kg
-        return (float(self.carbody_mass_kg),) * self.n_cars
+
+#: The config class of each ``train.model``.
+TRAIN_MODELS: dict[str, type[TrainBase]] = {
+    "car31": Car31Train, "sprung_mass": SprungMassTrain, "moving_force": MovingForceTrain}
+
+
+def _train_model(value: Any) -> str | None:
+    """The ``model`` of a train config or its input (``car31`` when omitted)."""
+    if isinstance(value, dict):
+        return value.get("model", "car31")
+    return getattr(value, "model", None)
+
+
+#: ``train``: a union of the train models, discriminated by ``model``.
+TrainConfig = Annotated[
+    Annotated[Car31Train, Tag("car31")]
+    | Annotated[SprungMassTrain, Tag("sprung_mass")]
+    | Annotated[MovingForceTrain, Tag("moving_force")],
+    Discriminator(_train_model, custom_error_type="train_model",
+                  custom_error_message="must be one of 'car31', 'sprung_mass', 'moving_force'"),
+]
 
 
 class IrregularityConfig(_Frozen):
@@ -249,7 +305,7 @@ class PassageConfig(_Frozen):
     """One train passage over one bridge."""
 
     bridge: BridgeConfig = BridgeConfig()
-    train: TrainConfig = TrainConfig()
+    train: TrainConfig = Car31Train()
     speed_kmh: float = Field(300.0, gt=0, le=600)
     irregularity: IrregularityConfig = IrregularityConfig()
     solver: SolverConfig = SolverConfig()
@@ -260,20 +316,43 @@ class PassageConfig(_Frozen):
         return self.speed_kmh / 3.6
 
 
+#: The annotation of ``PassageConfig.train`` (the union of the train models).
+_TRAIN_UNION = PassageConfig.model_fields["train"].annotation
 _BOUND_WORDS = (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="))
+
+
+def _walk(loc: tuple[int | str, ...]) -> tuple[tuple[int | str, ...], Any]:
+    """A :class:`PassageConfig` key path without the member tags pydantic puts in error
+    locations (``train.car31.n_cars``, ``carbody_mass_kg.float``), and the pydantic
+    ``FieldInfo`` of the key (``None`` for an unknown key)."""
+    model: Any = PassageConfig
+    key: list[int | str] = []
+    info = None
+    for part in loc:
+        if model is _TRAIN_UNION and isinstance(part, str):
+            if part in TRAIN_MODELS:
+                model = TRAIN_MODELS[part]  # the train model's tag
+                continue
+            # a key path without the tag: the shared keys are the same in every model
+            model = next((m for m in TRAIN_MODELS.values() if part in m.model_fields),
+                         TrainBase)
+        fields = getattr(model, "model_fields", None)
+        if isinstance(part, int):
+            key.append(part)  # a list index: the field's own bounds apply to each entry
+            continue
+        if fields is None:
+            break  # the member type of a union field
+        key.append(part)
+        if part not in fields:
+            return tuple(key), None  # an unknown key of a config section
+        info = fields[part]
+        model = info.annotation
+    return tuple(key), info
 
 
 def _field_at(loc: tuple[int | str, ...]) -> Any:
     """The pydantic ``FieldInfo`` of a :class:`PassageConfig` key path, or ``None``."""
-    model: Any = PassageConfig
-    info = None
-    for part in loc:
-        fields = getattr(model, "model_fields", None)
-        if not isinstance(part, str) or fields is None or part not in fields:
-            return info if isinstance(part, int) else None
-        info = fields[part]
-        model = info.annotation
-    return info
+    return _walk(loc)[1]
 
 
 def allowed_range(loc: tuple[int | str, ...]) -> str | None:
@@ -293,18 +372,7 @@ def allowed_range(loc: tuple[int | str, ...]) -> str | None:
 
 def _key_of(loc: tuple[int | str, ...]) -> tuple[int | str, ...]:
     """``loc`` without the union-member tags pydantic appends (``carbody_mass_kg.float``)."""
-    model: Any = PassageConfig
-    key: list[int | str] = []
-    for part in loc:
-        fields = getattr(model, "model_fields", None)
-        if isinstance(part, int) or (fields is not None and part not in fields):
-            key.append(part)  # a list index, or an unknown key of a config section
-        elif fields is not None:
-            key.append(part)
-            model = fields[part].annotation
-        else:
-            break  # the member type of a union field
-    return tuple(key)
+    return _walk(loc)[0]
 
 
 def format_validation_error(error: ValidationError) -> str:
@@ -314,11 +382,19 @@ def format_validation_error(error: ValidationError) -> str:
     """
     problems: dict[str, list[str]] = {}
     for item in error.errors():
-        loc = _key_of(tuple(item["loc"]))
+        raw = tuple(item["loc"])
+        loc = _key_of(raw)
         value = item.get("input")
-        shown = "" if isinstance(value, dict) else f" = {value!r}"
-        bounds = allowed_range(loc)
         reason = item["msg"].removeprefix("Value error, ")
+        if item["type"] == "train_model" and isinstance(value, dict):
+            loc, value = (*loc, "model"), value.get("model")
+        tag = next((p for p in raw[1:2] if raw[:1] == ("train",) and p in TRAIN_MODELS), None)
+        if item["type"] == "extra_forbidden" and tag is not None:
+            owners = [m for m, c in TRAIN_MODELS.items() if loc[-1] in c.model_fields]
+            reason = f"not a key of train.model = {tag!r}" + (
+                f" (a key of {' and '.join(map(repr, owners))})" if owners else "")
+        shown = "" if isinstance(value, dict) else f" = {value!r}"
+        bounds = None if item["type"] == "extra_forbidden" else allowed_range(loc)
         if bounds and item["type"] in ("greater_than", "greater_than_equal", "less_than",
                                        "less_than_equal"):
             msg = f"must be {bounds}"

@@ -15,7 +15,7 @@ from pydantic.fields import FieldInfo
 from pydantic_core import to_jsonable_python
 
 from app.settings import Settings
-from simcore.config import PassageConfig
+from simcore.config import TRAIN_MODELS, PassageConfig, TrainBase
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "config.md"
 PASSAGE_HEADING = "## Passage config"
@@ -56,7 +56,11 @@ def passage_fields() -> dict[str, tuple[FieldInfo, Any]]:
             annotation = info.annotation
             if isinstance(annotation, type) and issubclass(annotation, BaseModel):
                 walk(annotation, f"{prefix}{name}.", defaults[name])
-            else:
+            elif name == "train":  # the union of the train models: each one's keys
+                for member in reversed(TRAIN_MODELS.values()):
+                    walk(member, f"{prefix}{name}.", member().model_dump(mode="json"))
+                out[f"{prefix}train.model"] = (TrainBase.model_fields["model"], "car31")
+            elif prefix + name not in out:
                 out[prefix + name] = (info, defaults.get(name))  # spans_m: dumped if set
 
     walk(PassageConfig, "", PassageConfig().model_dump(mode="json"))
@@ -112,6 +116,9 @@ def rejected(heading: str, key: str, value: float) -> bool:
         if heading == PASSAGE_HEADING:
             *sections, name = key.split(".")
             data: dict[str, Any] = {name: value}
+            owner = next((m for m, c in TRAIN_MODELS.items() if name in c.model_fields), None)
+            if sections == ["train"] and name != "model" and owner is not None:
+                data["model"] = owner  # the key's own train model
             for section in reversed(sections):
                 data = {section: data}
             PassageConfig.model_validate(data)
@@ -120,7 +127,8 @@ def rejected(heading: str, key: str, value: float) -> bool:
             Settings(_env_file=None, **{field: value})
     except ValidationError as exc:
         path = tuple(key.split(".")) if heading == PASSAGE_HEADING else (field,)
-        return any(tuple(e["loc"][:len(path)]) == path for e in exc.errors())
+        return any(tuple(p for p in e["loc"] if p not in TRAIN_MODELS)[:len(path)] == path
+                   for e in exc.errors())
     return False
 
 

@@ -31,7 +31,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from simcore.config import BridgeConfig, TrainConfig
+from simcore.config import BridgeConfig, TrainBase
 from simcore.constants import G
 from simcore.montecarlo.schema import PARAMETER_COLUMNS
 
@@ -103,7 +103,7 @@ class PhysicsScaling:
     unsprung_mass_kg: float
 
     @classmethod
-    def for_passage(cls, bridge: BridgeConfig, train: TrainConfig) -> PhysicsScaling:
+    def for_passage(cls, bridge: BridgeConfig, train: TrainBase) -> PhysicsScaling:
         """Constants of ``bridge`` (FE first vertical frequency) and ``train`` (car geometry).
 
         Raises

@@ -413,9 +413,9 @@ def _power_design(uc: FloatArray) -> FloatArray:
 
 
 def _default_physics() -> PhysicsScaling:
-    from simcore.config import BridgeConfig, TrainConfig
+    from simcore.config import BridgeConfig, Car31Train
 
-    return PhysicsScaling.for_passage(BridgeConfig(), TrainConfig())
+    return PhysicsScaling.for_passage(BridgeConfig(), Car31Train())
 
 
 __all__ = [

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from simcore.config import BridgeConfig, TrainConfig
+from simcore.config import ConfigError, validate_config
 from simcore.montecarlo.dataset import Dataset, read_dataset, sha256_file
 from simcore.montecarlo.schema import DEFAULT_FEATURES, DEFAULT_OUTPUTS, UNITS
 from simcore.surrogate.bayesian import BayesianRegularizationRegressor
@@ -298,10 +298,11 @@ def train_surrogate(
         raise ValueError(f"{dataset_path} lacks finite values of {', '.join(missing)}")
     x, y = dataset.matrix(list(features)), dataset.matrix(chosen)
     base = dataset.meta.get("base_config", {})
-    physics = PhysicsScaling.for_passage(
-        BridgeConfig.model_validate(base.get("bridge", {})),
-        TrainConfig.model_validate(base.get("train", {})),
-    )
+    try:
+        passage = validate_config({key: base[key] for key in ("bridge", "train") if key in base})
+    except ConfigError as exc:
+        raise ValueError(f"{dataset_path}: base_config: {exc}") from exc
+    physics = PhysicsScaling.for_passage(passage.bridge, passage.train)
     try:
         estimator, metrics = fit_predictive(
             x, y, chosen, physics, hyperparameters, test_fraction, seed

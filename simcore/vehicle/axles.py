@@ -12,30 +12,31 @@ from __future__ import annotations
 
 import numpy as np
 
-from simcore.config import TrainConfig
+from simcore.config import MovingForceTrain, TrainBase
 from simcore.constants import G
 
 
-def car_axle_offsets_m(train: TrainConfig) -> np.ndarray:
+def car_axle_offsets_m(train: TrainBase) -> np.ndarray:
     """Axle positions of one car behind its own front coupler [m], front to rear (4,)."""
     d1, d2, d3 = train.half_wheelbase_m, train.half_bogie_distance_m, train.half_car_length_m
     return d3 + np.array([-d2 - d1, -d2 + d1, d2 - d1, d2 + d1])
 
 
-def static_axle_loads_n(train: TrainConfig) -> np.ndarray:
+def static_axle_loads_n(train: TrainBase) -> np.ndarray:
     """Static load of every axle of the train [N], ``(4 * n_cars,)``, front to rear."""
     car = np.asarray(train.carbody_masses_kg())
     per_axle = (car + 2 * train.bogie_mass_kg + 4 * train.wheelset_mass_kg) * G / 4.0
     return np.repeat(per_axle, 4)
 
 
-def axle_layout(train: TrainConfig) -> tuple[np.ndarray, np.ndarray]:
+def axle_layout(train: TrainBase) -> tuple[np.ndarray, np.ndarray]:
     """(positions behind the first axle [m], static loads [N]) of every axle.
 
-    Explicit ``axle_positions_m`` / ``axle_loads_n`` in the config take precedence over the
-    car geometry.
+    Explicit ``axle_positions_m`` / ``axle_loads_n`` of a ``moving_force`` config take
+    precedence over the car geometry.
     """
-    if train.axle_positions_m is not None and train.axle_loads_n is not None:
+    if (isinstance(train, MovingForceTrain) and train.axle_positions_m is not None
+            and train.axle_loads_n is not None):
         return np.asarray(train.axle_positions_m, float), np.asarray(train.axle_loads_n, float)
     offsets = car_axle_offsets_m(train)
     cars = 2 * train.half_car_length_m * np.arange(train.n_cars)

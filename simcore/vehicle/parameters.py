@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from simcore.config import TrainConfig
+from simcore.config import TrainBase
 from simcore.constants import G
 
 
@@ -65,7 +65,7 @@ class CarParameters:
         return self.total_mass_kg * G / 8.0
 
     @classmethod
-    def from_config(cls, train: TrainConfig, carbody_mass_kg: float) -> CarParameters:
+    def from_config(cls, train: TrainBase, carbody_mass_kg: float) -> CarParameters:
         """Parameters of one car of ``train`` with its own car-body mass [kg]."""
         t = train
         return cls(

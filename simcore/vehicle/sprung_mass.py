@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simcore.config import TrainConfig
+from simcore.config import SprungMassTrain, TrainBase
 from simcore.constants import G
 
 
@@ -30,8 +30,16 @@ class SprungMass:
     damping_n_s_m: float
 
     @classmethod
-    def from_config(cls, train: TrainConfig) -> SprungMass:
-        """The sprung mass of a ``sprung_mass`` train config."""
+    def from_config(cls, train: TrainBase) -> SprungMass:
+        """The sprung mass of a ``sprung_mass`` train config.
+
+        Raises
+        ------
+        ValueError
+            If ``train`` is the config of another train model.
+        """
+        if not isinstance(train, SprungMassTrain):
+            raise ValueError(f"train.model = {train.model!r} has no sprung mass")
         return cls(train.mass_kg, train.stiffness_n_m, train.damping_n_s_m)
 
     @property

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simcore.config import TrainConfig
+from simcore.config import TrainBase
 from simcore.vehicle.axles import car_axle_offsets_m
 from simcore.vehicle.car31 import Car31
 from simcore.vehicle.parameters import CarParameters
@@ -29,7 +29,7 @@ class Train31:
     wheelset_offsets_m: np.ndarray
 
     @classmethod
-    def from_config(cls, train: TrainConfig, speed_m_s: float,
+    def from_config(cls, train: TrainBase, speed_m_s: float,
                     stiffness_factor: float = 1.0) -> Train31:
         """The configured train; ``stiffness_factor`` scales every suspension stiffness."""
         cache: dict[float, Car31] = {}

@@ -22,7 +22,16 @@ def test_defaults_prints_every_key_at_its_default(capsys):
     status, out, _ = run(capsys, "defaults")
     assert status == 0
     assert json.loads(out) == PassageConfig().model_dump(mode="json"), "the full default config"
-    assert "axle_positions_m" in json.loads(out)["train"], "optional keys listed too (null)"
+    assert "axle_positions_m" not in json.loads(out)["train"], "a car31 train has no axle list"
+
+
+def test_defaults_lists_the_keys_of_the_chosen_train_model(capsys):
+    _, out, _ = run(capsys, "defaults", '{"train": {"model": "moving_force"}}')
+    train = json.loads(out)["train"]
+    assert train["axle_positions_m"] is None, "optional keys listed too (null)"
+    assert "mass_kg" not in train, "the sprung mass's keys belong to its own model"
+    _, out, _ = run(capsys, "defaults", '{"train": {"model": "sprung_mass"}}')
+    assert json.loads(out)["train"]["mass_kg"] == 5750.0
 
 
 def test_defaults_output_is_accepted_back(capsys, tmp_path):

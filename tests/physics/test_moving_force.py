@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from simcore.config import PassageConfig, TrainConfig
+from simcore.config import Car31Train, PassageConfig
 from simcore.constants import G
 from simcore.passage import run_passage
 from simcore.vehicle.axles import axle_layout
@@ -33,7 +33,7 @@ def test_fryba_daf(alpha):
 
 
 def test_default_train_axles_and_loads():
-    positions, loads = axle_layout(TrainConfig())
+    positions, loads = axle_layout(Car31Train())
     assert positions.size == 32, "8 cars x 4 axles"
     np.testing.assert_allclose(positions[:5], [0.0, 2.5, 17.36, 19.86, 25.0], atol=1e-12,
                                err_msg="2 d1 = 2.5 m wheelbase, 2 d2 = 17.36 m, car 25 m")

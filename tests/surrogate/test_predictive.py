@@ -7,7 +7,7 @@ import onnxruntime as ort
 import pytest
 
 from simcore.bridge import BridgeModel
-from simcore.config import BridgeConfig, TrainConfig
+from simcore.config import BridgeConfig, Car31Train
 from simcore.constants import G
 from simcore.montecarlo.dataset import read_dataset
 from simcore.montecarlo.schema import DEFAULT_OUTPUTS, PARAMETER_COLUMNS
@@ -31,7 +31,7 @@ LIMITS = {
 
 @pytest.fixture(scope="module")
 def physics() -> PhysicsScaling:
-    return PhysicsScaling.for_passage(BridgeConfig(), TrainConfig())
+    return PhysicsScaling.for_passage(BridgeConfig(), Car31Train())
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +71,7 @@ def test_speed_parameter_puts_the_resonances_at_one_over_i(physics) -> None:
 
 def test_static_deflection_equals_the_fe_static_solution(physics) -> None:
     """The closed-form maximum over the train positions against FE static solves."""
-    bridge, train = BridgeConfig(), TrainConfig(carbody_mass_kg=44000.0)
+    bridge, train = BridgeConfig(), Car31Train(carbody_mass_kg=44000.0)
     model = BridgeModel(bridge)
     positions, loads = axle_layout(train)
     middle = model.midspan_rows()[0]

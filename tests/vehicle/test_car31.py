@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from simcore.config import TrainConfig
+from simcore.config import Car31Train
 from simcore.constants import G
 from simcore.vehicle.car31 import INDEPENDENT, PRESCRIBED, Car31, mass_matrix
 from simcore.vehicle.creep import CreepCoefficients
@@ -21,7 +21,7 @@ V = 300 / 3.6
 
 @pytest.fixture(scope="module")
 def car() -> Car31:
-    return Car31(CarParameters.from_config(TrainConfig(), 40000.0), V)
+    return Car31(CarParameters.from_config(Car31Train(), 40000.0), V)
 
 
 def entry(car: Car31, a: tuple[str, str], b: tuple[str, str]) -> float:
@@ -36,7 +36,7 @@ def test_dof_counts():
 
 
 def test_stiffness_entries_against_hand_derivation(car):
-    t = TrainConfig()
+    t = Car31Train()
     ksv, ksh, kpv, kph = (t.secondary_vertical_stiffness_n_m, t.secondary_lateral_stiffness_n_m,
                           t.primary_vertical_stiffness_n_m, t.primary_lateral_stiffness_n_m)
     d1, d2, d4, d5 = (t.half_wheelbase_m, t.half_bogie_distance_m, t.half_primary_span_m,
@@ -83,7 +83,7 @@ def test_rigid_rail_translation_gives_no_contact_force(car):
 
 
 def test_static_wheel_loads_sum_to_the_train_weight():
-    cfg = TrainConfig(n_cars=3, carbody_mass_kg=(40000.0, 44000.0, 48000.0))
+    cfg = Car31Train(n_cars=3, carbody_mass_kg=(40000.0, 44000.0, 48000.0))
     train = Train31.from_config(cfg, V)
     weight = sum((mc + 2 * 3200.0 + 4 * 2400.0) * G for mc in (40000.0, 44000.0, 48000.0))
     assert 2 * train.static_wheel_loads_n.sum() == pytest.approx(weight, rel=1e-12), "weight"
@@ -93,7 +93,7 @@ def test_static_wheel_loads_sum_to_the_train_weight():
 
 
 def test_creep_coefficients_scale_with_load():
-    params = CarParameters.from_config(TrainConfig(), 40000.0)
+    params = CarParameters.from_config(Car31Train(), 40000.0)
     ref = CreepCoefficients.at_load(params, params.creep_reference_wheel_load_n)
     big = CreepCoefficients.at_load(params, 8 * params.creep_reference_wheel_load_n)
     assert ref.f11_n == pytest.approx(1.1e7) and ref.f33_n_m2 == pytest.approx(85.0), "ref"
@@ -104,7 +104,7 @@ def test_creep_coefficients_scale_with_load():
 
 
 def test_mass_matrix_diagonal_of_table_1():
-    params = CarParameters.from_config(TrainConfig(), 40000.0)
+    params = CarParameters.from_config(Car31Train(), 40000.0)
     diag = np.diag(mass_matrix(params))
     assert diag[DOFS.index(("carbody", "pitch"))] == 1.84e6, "Table 1's J_cx read as pitch"
     assert diag[DOFS.index(("carbody", "roll"))] == 5.06e5, "Table 1's J_cy read as roll"
@@ -114,12 +114,12 @@ def test_mass_matrix_diagonal_of_table_1():
 
 @pytest.mark.parametrize("kmh", [300, 340, 380])
 def test_paper_creep_formulation_is_stable(kmh):
-    params = CarParameters.from_config(TrainConfig(), 40000.0)
+    params = CarParameters.from_config(Car31Train(), 40000.0)
     assert check_stability(params, kmh / 3.6) <= 1e-6, f"paper eq. 5 stable at {kmh} km/h"
 
 
 def test_standard_creepages_hunt_below_300_kmh_with_table_1():
-    params = CarParameters.from_config(TrainConfig(), 40000.0)
+    params = CarParameters.from_config(Car31Train(), 40000.0)
     with pytest.raises(VehicleInstabilityError, match="unstable"):
         check_stability(params, 300 / 3.6, conicity=0.15, yaw_coupling=True)
     v_crit = critical_speed_m_s(params, conicity=0.15)
