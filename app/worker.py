@@ -26,10 +26,11 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from sqlalchemy import Engine, update
+from sqlalchemy import Engine
 
 from app.db import make_engine
-from app.orm import JobRow, utcnow
+from app.orm import utcnow
+from app.repositories import retrain_jobs
 
 #: Minimum time between two progress writes to the database, s.
 PROGRESS_INTERVAL_S = 0.5
@@ -97,10 +98,8 @@ def fenced_write(engine: Engine, job_id: str, expected: str, **values: Any) -> N
     """Update the job only while its status is ``expected``; otherwise the job is no longer
     this worker's (failed by a restart, cancelled): kill the worker's group."""
     with engine.begin() as db:
-        result = db.execute(
-            update(JobRow).where(JobRow.id == job_id, JobRow.status == expected).values(**values)
-        )
-    if result.rowcount == 0:
+        changed = retrain_jobs.update_if_status(db, job_id, expected, values)
+    if changed == 0:
         kill_own_group(f"job {job_id} is no longer {expected}")
 
 

@@ -28,26 +28,21 @@ from datetime import datetime
 from typing import Any
 
 import numpy as np
-from sqlalchemy import Connection, Engine, bindparam, func, insert, select, update
-from sqlalchemy.dialects.postgresql import insert as postgresql_insert
-from sqlalchemy.dialects.sqlite import insert as sqlite_insert
+from sqlalchemy import Connection, Engine
 
 from app.monitoring import posterior
 from app.monitoring.cusum import CusumParams, CusumState, step
 from app.monitoring.posterior import STATE_FEATURES, StateGrid
 from app.monitoring.residuals import SensorNoise
-from app.orm import AlertRow, DriftTestRow, StatePosteriorRow, passages_table, utcnow
+from app.orm import utcnow
 from app.passage_store import answers
+from app.repositories import monitoring as repo
 from app.surrogate import Surrogate
 
 log = logging.getLogger(__name__)
 
 #: Passages between two checkpoints of a bridge's likelihood sums.
 CHECKPOINT_EVERY = 50
-
-_UPDATE_DRIFT_TEST = update(DriftTestRow).where(
-    DriftTestRow.bridge_id == bindparam("b_bridge"), DriftTestRow.output == bindparam("b_output"))
-
 
 @dataclass(frozen=True)
 class Residuals:
@@ -204,18 +199,11 @@ class Monitor:
         now = utcnow()
         missing = sorted(keys - self._drift_rows)
         if missing:  # a concurrent process may create the same rows: keep either
-            conn.execute(_insert_ignoring_conflicts(conn).values([
-                {"bridge_id": b, "output": o, "upper": 0.0, "lower": 0.0, "n_passages": 0,
-                 "last_z": None, "updated_at": now} for b, o in missing]))
+            repo.add_drift_tests(conn, missing, now)
         bridges = sorted({b for b, _ in keys})
-        tests: dict[tuple[str, str], CusumState] = {}
-        for row in conn.execute(  # locked in one order by every process: no deadlock
-                select(DriftTestRow).where(DriftTestRow.bridge_id.in_(bridges))
-                .order_by(DriftTestRow.bridge_id, DriftTestRow.output).with_for_update()):
-            tests[(row.bridge_id, row.output)] = CusumState(row.upper, row.lower, row.n_passages)
-        open_alerts = {(a.bridge_id, a.output, a.direction): a.id for a in conn.execute(
-            select(AlertRow.id, AlertRow.bridge_id, AlertRow.output, AlertRow.direction).where(
-                AlertRow.bridge_id.in_(bridges), AlertRow.acknowledged_at.is_(None)))}
+        tests = {(r.bridge_id, r.output): CusumState(r.upper, r.lower, r.n_passages)
+                 for r in repo.lock_drift_tests(conn, bridges)}
+        open_alerts = repo.open_alert_ids(conn, bridges)
         last_z: dict[tuple[str, str], float] = {}
         for batch in batches:
             for res in batch.residuals:
@@ -229,17 +217,16 @@ class Monitor:
                         if alert_id is None:
                             alert_id = uuid.uuid4().hex
                             open_alerts[akey] = alert_id
-                            conn.execute(insert(AlertRow).values(
-                                id=alert_id, bridge_id=res.bridge_id, output=output,
-                                direction=direction, statistic=statistic,
-                                threshold=self.params.threshold, passage_id=res.passage_id,
-                                passed_at=res.passed_at, raised_at=now, n_crossings=1,
-                                last_passage_id=res.passage_id, last_crossed_at=now))
+                            repo.raise_alert(conn, {
+                                "id": alert_id, "bridge_id": res.bridge_id, "output": output,
+                                "direction": direction, "statistic": statistic,
+                                "threshold": self.params.threshold,
+                                "passage_id": res.passage_id, "passed_at": res.passed_at,
+                                "raised_at": now, "n_crossings": 1,
+                                "last_passage_id": res.passage_id, "last_crossed_at": now})
                         else:
-                            conn.execute(update(AlertRow).where(AlertRow.id == alert_id).values(
-                                n_crossings=AlertRow.n_crossings + 1,
-                                last_passage_id=res.passage_id, last_crossed_at=now))
-        conn.execute(_UPDATE_DRIFT_TEST, [
+                            repo.repeat_alert(conn, alert_id, res.passage_id, now)
+        repo.store_drift_tests(conn, [
             {"b_bridge": b, "b_output": o, "upper": tests[(b, o)].upper,
              "lower": tests[(b, o)].lower, "n_passages": tests[(b, o)].n_passages,
              "last_z": z, "updated_at": now} for (b, o), z in last_z.items()])
@@ -273,9 +260,7 @@ class Monitor:
         """Store a bridge's epoch and the last passage ``seq`` it holds."""
         with self.lock, self.engine.begin() as conn:
             epoch = self._epochs[bridge_id]
-            last_seq = conn.execute(select(func.coalesce(func.max(passages_table.c.seq), 0)).where(
-                passages_table.c.bridge_id == bridge_id)).scalar_one()
-            _write_epoch(conn, epoch, last_seq)
+            _write_epoch(conn, epoch, repo.last_passage_seq(conn, bridge_id))
             epoch.since_checkpoint = 0
 
     def checkpoint_all(self) -> None:
@@ -288,10 +273,8 @@ class Monitor:
     def restart_epoch(self, conn: Connection, bridge_id: str, model_version: str) -> None:
         """Start a new, empty epoch of ``bridge_id`` inside ``conn``'s transaction (the caller
         holds :attr:`lock`); memory follows at once, so commit right after."""
-        last_seq = conn.execute(select(func.coalesce(func.max(passages_table.c.seq), 0)).where(
-            passages_table.c.bridge_id == bridge_id)).scalar_one()
         epoch = Epoch(Likelihood(bridge_id, model_version), started_at=utcnow())
-        _write_epoch(conn, epoch, last_seq)
+        _write_epoch(conn, epoch, repo.last_passage_seq(conn, bridge_id))
         self._epochs[bridge_id] = epoch
 
     def load(self, models: Mapping[str, Surrogate],
@@ -301,7 +284,7 @@ class Monitor:
         ``models`` are the active models by bridge, ``noise`` each bridge's sensor noise.
         """
         with self.lock, self.engine.begin() as conn:
-            stored = {r.bridge_id: r for r in conn.execute(select(StatePosteriorRow))}
+            stored = repo.learnt_states(conn)
         for bridge_id, model in models.items():
             grid = self.grid(model)
             if grid is None:
@@ -354,18 +337,11 @@ class Monitor:
         """The bridge's stored monitored passages under ``model`` after storage position
         ``after_seq`` (and stored at or after ``stored_since``), in storage order:
         ``(seq, passage, time stored)``."""
-        p = passages_table.c
-        where = [p.seq > after_seq]
-        if stored_since is not None:
-            where.insert(0, p.created_at >= stored_since)
-        stmt = (select(passages_table)
-                .where(p.bridge_id == bridge_id, p.monitored,
-                       p.model_version == model.version, *where)
-                .order_by(p.seq))
         out = []
         with self.engine.connect() as conn:
-            rows = list(conn.execute(stmt))
-            for row, answer in zip(rows, answers(conn, rows), strict=True):
+            stored = repo.monitored_passage_rows(conn, bridge_id, model.version, after_seq,
+                                                 stored_since)
+            for row, answer in zip(stored, answers(conn, stored), strict=True):
                 measured = {r["name"]: r["measured"] for r in answer["responses"]
                             if r.get("measured") is not None}
                 out.append((row.seq, MonitoredPassage(answer["inputs"], measured, noise),
@@ -388,17 +364,9 @@ class Monitor:
     def drift(self, bridge_id: str) -> list[tuple[str, CusumState, float | None]]:
         """``(output, statistics, last z)`` of each drift test of the bridge, as committed by
         any process."""
-        stmt = (select(DriftTestRow).where(DriftTestRow.bridge_id == bridge_id)
-                .order_by(DriftTestRow.output))
         with self.engine.connect() as conn:
             return [(r.output, CusumState(r.upper, r.lower, r.n_passages), r.last_z)
-                    for r in conn.execute(stmt)]
-
-
-def _insert_ignoring_conflicts(conn: Connection) -> Any:
-    """``INSERT INTO drift_tests ... ON CONFLICT DO NOTHING`` in the dialect of ``conn``."""
-    dialect_insert = postgresql_insert if conn.dialect.name == "postgresql" else sqlite_insert
-    return dialect_insert(DriftTestRow).on_conflict_do_nothing()
+                    for r in repo.drift_tests(conn, bridge_id)]
 
 
 def _write_epoch(conn: Connection, epoch: Epoch, last_seq: int) -> None:
@@ -406,10 +374,7 @@ def _write_epoch(conn: Connection, epoch: Epoch, last_seq: int) -> None:
     outputs = sorted(lk.sums)
     blob = (np.stack([lk.sums[o] for o in outputs]).astype(np.float64).tobytes()
             if outputs else b"")
-    values = {"model_version": lk.model_version, "started_at": epoch.started_at,
-              "last_seq": last_seq, "n_passages": lk.n_passages, "updated_at": epoch.updated_at,
-              "outputs": outputs, "accumulators": blob}
-    done = conn.execute(update(StatePosteriorRow).where(
-        StatePosteriorRow.bridge_id == lk.bridge_id).values(**values))
-    if done.rowcount == 0:
-        conn.execute(insert(StatePosteriorRow).values(bridge_id=lk.bridge_id, **values))
+    repo.write_learnt_state(conn, lk.bridge_id, {
+        "model_version": lk.model_version, "started_at": epoch.started_at,
+        "last_seq": last_seq, "n_passages": lk.n_passages, "updated_at": epoch.updated_at,
+        "outputs": outputs, "accumulators": blob})

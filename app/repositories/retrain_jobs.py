@@ -71,6 +71,14 @@ def end_if_active(session: Session, job_id: str, values: dict[str, Any]) -> int:
     ).rowcount)  # type: ignore[attr-defined]
 
 
+def update_if_status(db: Session | Connection, job_id: str, expected: str,
+                     values: dict[str, Any]) -> int:
+    """Set ``values`` on the job if its status is ``expected``; rows changed (0 or 1)."""
+    return int(db.execute(
+        update(JobRow).where(JobRow.id == job_id, JobRow.status == expected).values(**values)
+    ).rowcount)  # type: ignore[attr-defined]
+
+
 def claim_running(session: Session, job_id: str, message: str) -> int:
     """Set the message of the job if it is still running; rows changed (0 or 1)."""
     return int(session.execute(
