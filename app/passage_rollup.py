@@ -39,14 +39,10 @@ from sqlalchemy import (
     Connection,
     Select,
     Table,
-    bindparam,
     delete,
-    func,
     insert,
     select,
-    update,
 )
-from sqlalchemy.dialects import postgresql
 from sqlalchemy.orm import Session
 
 from app.orm import (
@@ -308,20 +304,22 @@ class Level:
     def __init__(self, table: Table, key: str, width_us: int) -> None:
         self.table, self.width_us = table, width_us
         self.key = table.c[key]
-        c = table.c
         self.insert = insert(table)
-        # PostgreSQL: a row inserted, or (its key taken) locked and its counts added and
-        # maxima kept in SQL (GREATEST ignores NULL); either way its stored histograms and
-        # new passage count returned, so the rows that existed are known
-        upsert = postgresql.insert(table)
-        self.upsert = upsert.on_conflict_do_update(
-            index_elements=["bridge_id", key],
-            set_={**{n: c[n] + upsert.excluded[n] for n in _COUNTED},
-                  **{m: func.greatest(c[m], upsert.excluded[m]) for m in _MAXIMA}},
-        ).returning(c.bridge_id, self.key, c.passages, c.histograms, sort_by_parameter_order=True)
-        self.update_histograms = update(table).where(
-            c.bridge_id == bindparam("b_bridge"), self.key == bindparam("b_key")
-        ).values(histograms=bindparam("b_histograms"))
+        # PostgreSQL through the driver with $n placeholders (psycopg parses a %s query of
+        # over 4 KB on every execution; this one is 7 KB): a row inserted, or (its key taken)
+        # locked and its counts added and maxima kept in SQL (GREATEST ignores NULL); either
+        # way its stored histograms and new passage count returned, so the rows that existed
+        # are known
+        name, columns = table.name, ["bridge_id", key, *_VALUES]
+        self.pg_upsert = (
+            f"INSERT INTO {name} ({', '.join(columns)}) "
+            f"VALUES ({', '.join(f'${i}' for i in range(1, len(columns) + 1))}) "
+            f"ON CONFLICT (bridge_id, {key}) DO UPDATE SET "
+            + ", ".join([*(f"{n} = {name}.{n} + EXCLUDED.{n}" for n in _COUNTED),
+                         *(f"{m} = GREATEST({name}.{m}, EXCLUDED.{m})" for m in _MAXIMA)])
+            + " RETURNING passages, histograms")
+        self.pg_update_histograms = (f"UPDATE {name} SET histograms = $1 "
+                                     f"WHERE bridge_id = $2 AND {key} = $3")
         # The same on SQLite through the driver (the key as stored: µs since 1970);
         # SQLAlchemy's execution costs some 0.2 ms a statement here, the driver's 0.02 ms.
         self.sqlite_select = (f"SELECT {', '.join(_VALUES)} FROM {table.name} "
@@ -412,33 +410,39 @@ def add(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None:
     hours and days, in the caller's transaction, after the rows were inserted.
 
     Safe with several processes writing: on PostgreSQL each level's rows are upserted in
-    key order by one statement (``ON CONFLICT DO UPDATE``: never a unique violation; an
-    existing row is locked, its counts added and maxima kept in SQL, its histograms
-    returned), hours before days, so two writers cannot deadlock; the histograms of the rows
-    that existed are then merged in Python and updated. SQLite has one writer at a time and
-    the caller's insert holds its write lock; there the statements go to the driver on the
-    caller's connection (SQLAlchemy's events do not see them).
+    key order (``ON CONFLICT DO UPDATE``: never a unique violation; an existing row is
+    locked, its counts added and maxima kept in SQL, its histograms returned), hours before
+    days, so two writers cannot deadlock; the histograms of the rows that existed are then
+    merged in Python and updated. SQLite has one writer at a time and the caller's insert
+    holds its write lock. On both the statements go to the driver on the caller's
+    connection (SQLAlchemy's events do not see them).
     """
     new = hours(rows)
     for level, parts in ((HOURLY, new), (DAILY, coarsen(new, DAY_US))):
         if conn.dialect.name == "sqlite":
             _add_sqlite(conn.connection.driver_connection, level, parts)
         else:
-            _add_postgresql(conn, level, parts)
+            _add_postgresql(conn.connection.driver_connection, level, parts)
 
 
-def _add_postgresql(conn: Connection, level: Level, new: Sequence[Rollup]) -> None:
-    """:func:`add` of one level on PostgreSQL: one upsert of every row (in key order), then
-    one update of the merged histograms of the rows that existed."""
-    returned = conn.execute(level.upsert, [
-        {"bridge_id": h.bridge_id, level.key.name: _when(h.start_us), **h.columns,
-         "histograms": pack(h.counts)} for h in new]).all()
-    merged = [{"b_bridge": h.bridge_id, "b_key": _when(h.start_us),
-               "b_histograms": add_counts(row.histograms, h.counts)}
-              for h, row in zip(new, returned, strict=True)
-              if row.passages != h.columns["passages"]]  # it existed: its old histograms
-    if merged:
-        conn.execute(level.update_histograms, merged)
+def _add_postgresql(db: Any, level: Level, new: Sequence[Rollup]) -> None:
+    """:func:`add` of one level on a ``psycopg`` connection: each row upserted in key order,
+    then the merged histograms of the rows that existed updated."""
+    from psycopg import RawCursor
+
+    with RawCursor(db) as cur:
+        merged = []
+        for h in new:
+            cur.execute(level.pg_upsert, (h.bridge_id, _when(h.start_us),
+                                          *(h.columns[c] for c in _VALUES[:-1]), pack(h.counts)))
+            returned = cur.fetchone()
+            assert returned is not None  # RETURNING gives the row inserted or updated
+            passages, histograms = returned
+            if passages != h.columns["passages"]:  # it existed: its old histograms
+                merged.append((add_counts(histograms, h.counts), h.bridge_id,
+                               _when(h.start_us)))
+        for values in merged:  # executemany pipelines: slower for the usual one row
+            cur.execute(level.pg_update_histograms, values)
 
 
 def _add_sqlite(db: Any, level: Level, new: Sequence[Rollup]) -> None:
