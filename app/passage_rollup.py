@@ -418,31 +418,36 @@ def add(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None:
     connection (SQLAlchemy's events do not see them).
     """
     new = hours(rows)
-    for level, parts in ((HOURLY, new), (DAILY, coarsen(new, DAY_US))):
-        if conn.dialect.name == "sqlite":
+    levels = ((HOURLY, new), (DAILY, coarsen(new, DAY_US)))
+    if conn.dialect.name == "sqlite":
+        for level, parts in levels:
             _add_sqlite(conn.connection.driver_connection, level, parts)
-        else:
-            _add_postgresql(conn.connection.driver_connection, level, parts)
+    else:
+        _add_postgresql(conn.connection.driver_connection, levels)
 
 
-def _add_postgresql(db: Any, level: Level, new: Sequence[Rollup]) -> None:
-    """:func:`add` of one level on a ``psycopg`` connection: each row upserted in key order,
-    then the merged histograms of the rows that existed updated."""
+def _add_postgresql(db: Any, levels: Sequence[tuple[Level, Sequence[Rollup]]]) -> None:
+    """:func:`add` on a ``psycopg`` connection, in one pipeline: every row upserted (hours,
+    then days, each in key order), then the merged histograms of the rows that existed
+    updated; the server gets the statements in that order, the client waits twice."""
     from psycopg import RawCursor
 
-    with RawCursor(db) as cur:
-        merged = []
-        for h in new:
-            cur.execute(level.pg_upsert, (h.bridge_id, _when(h.start_us),
-                                          *(h.columns[c] for c in _VALUES[:-1]), pack(h.counts)))
+    with db.pipeline():
+        upserts = []
+        for level, new in levels:
+            for h in new:
+                cur = RawCursor(db)
+                cur.execute(level.pg_upsert, (h.bridge_id, _when(h.start_us),
+                                              *(h.columns[c] for c in _VALUES[:-1]),
+                                              pack(h.counts)))
+                upserts.append((level, h, cur))
+        for level, h, cur in upserts:
             returned = cur.fetchone()
             assert returned is not None  # RETURNING gives the row inserted or updated
             passages, histograms = returned
             if passages != h.columns["passages"]:  # it existed: its old histograms
-                merged.append((add_counts(histograms, h.counts), h.bridge_id,
-                               _when(h.start_us)))
-        for values in merged:  # executemany pipelines: slower for the usual one row
-            cur.execute(level.pg_update_histograms, values)
+                RawCursor(db).execute(level.pg_update_histograms, (
+                    add_counts(histograms, h.counts), h.bridge_id, _when(h.start_us)))
 
 
 def _add_sqlite(db: Any, level: Level, new: Sequence[Rollup]) -> None:

@@ -6,6 +6,7 @@ immutable and content-addressed, so one process-wide cache serves every database
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
@@ -18,6 +19,7 @@ from sqlalchemy import (
     Select,
     cast,
     func,
+    insert,
     literal,
     select,
     true,
@@ -25,6 +27,7 @@ from sqlalchemy import (
     type_coerce,
 )
 from sqlalchemy.dialects import postgresql, sqlite
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from app import passage_rollup as rollup
@@ -55,6 +58,47 @@ def insert_contexts(conn: Connection, bodies: Mapping[int, dict[str, Any]]) -> N
     table = passage_contexts_table
     stmt = (postgresql.insert(table) if dialect == "postgresql" else sqlite.insert(table))
     conn.execute(stmt.on_conflict_do_nothing(index_elements=["id"]), new)
+
+
+def insert_passages(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None:
+    """Insert passage rows (as :func:`app.passage_codec.encode` gives them, all with the same
+    keys) in the caller's transaction.
+
+    On PostgreSQL through psycopg with ``$n`` placeholders: SQLAlchemy's execution of the
+    43-column insert took as long as the statement itself.
+
+    Raises
+    ------
+    sqlalchemy.exc.IntegrityError
+        If a row's ``id`` or ``(bridge_id, client_passage_id)`` is taken, as SQLAlchemy's
+        own insert raises it.
+    """
+    if conn.dialect.name != "postgresql":
+        conn.execute(insert(passages_table), rows)
+        return
+    from psycopg import RawCursor, errors
+
+    keys = tuple(rows[0])
+    sql = _postgresql_insert(keys)
+    db: Any = conn.connection.driver_connection
+    try:
+        with RawCursor(db) as cur:
+            if len(rows) == 1:  # executemany pipelines: slower for one row
+                cur.execute(sql, tuple(rows[0][k] for k in keys))
+            else:
+                cur.executemany(sql, [tuple(row[k] for k in keys) for row in rows])
+    except errors.IntegrityError as exc:
+        raise IntegrityError(sql, None, exc) from exc
+
+
+@functools.cache
+def _postgresql_insert(keys: tuple[str, ...]) -> str:
+    """``INSERT INTO passages`` of the columns ``keys``, with ``$n`` placeholders."""
+    unknown = set(keys) - set(passages_table.c.keys())
+    if unknown:
+        raise ValueError(f"passages has no column {', '.join(sorted(unknown))}")
+    return (f"INSERT INTO {passages_table.name} ({', '.join(keys)}) "
+            f"VALUES ({', '.join(f'${i}' for i in range(1, len(keys) + 1))})")
 
 
 def contexts(db: Session | Connection, ids: Iterable[int]) -> dict[int, dict[str, Any]]:

@@ -22,15 +22,14 @@ from contextlib import nullcontext
 from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import Engine, insert
+from sqlalchemy import Engine
 from sqlalchemy.exc import DBAPIError, IntegrityError
 
 from app import passage_rollup
 from app.errors import Conflict, ServiceUnavailable
 from app.metrics import WriterMetrics
 from app.monitoring.monitor import Batch, Monitor
-from app.orm import passages_table
-from app.passage_store import insert_contexts
+from app.passage_store import insert_contexts, insert_passages
 
 log = logging.getLogger(__name__)
 
@@ -161,7 +160,7 @@ class PassageWriter:
             with self._monitor.lock if monitoring else nullcontext():
                 with self._engine.begin() as conn:
                     insert_contexts(conn, contexts)
-                    conn.execute(insert(passages_table), rows)
+                    insert_passages(conn, rows)
                     passage_rollup.add(conn, rows)
                     staged = self._monitor.stage(conn, monitoring) if monitoring else None
                 if staged is not None:
