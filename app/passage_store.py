@@ -80,15 +80,23 @@ def insert_passages(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None
 
     keys = tuple(rows[0])
     sql = _postgresql_insert(keys)
+    values = [tuple(_aware(row[k]) for k in keys) for row in rows]
     db: Any = conn.connection.driver_connection
     try:
         with RawCursor(db) as cur:
-            if len(rows) == 1:  # executemany pipelines: slower for one row
-                cur.execute(sql, tuple(rows[0][k] for k in keys))
+            if len(values) == 1:  # executemany pipelines: slower for one row
+                cur.execute(sql, values[0])
             else:
-                cur.executemany(sql, [tuple(row[k] for k in keys) for row in rows])
+                cur.executemany(sql, values)
     except errors.IntegrityError as exc:
         raise IntegrityError(sql, None, exc) from exc
+
+
+def _aware(value: Any) -> Any:
+    """A naive datetime taken as UTC (as ``app.orm.UtcTimestamp`` binds it), else ``value``."""
+    if isinstance(value, datetime) and value.tzinfo is None:
+        return value.replace(tzinfo=UTC)
+    return value
 
 
 @functools.cache

@@ -102,3 +102,30 @@ def test_a_context_is_inserted_once_per_writer_and_a_failed_commit_forgets_it(
     with engine.connect() as conn:
         assert conn.scalar(select(func.count()).select_from(passage_contexts_table)) == 1
         assert conn.scalar(select(func.count()).select_from(passages_table)) == 4
+
+
+def test_insert_passages_binds_times_and_conflicts_as_sqlalchemy_does(database_url: str) -> None:
+    # PostgreSQL takes the driver's path (app.passage_store.insert_passages): a naive time is
+    # UTC whatever the session's time zone, and a taken id raises SQLAlchemy's IntegrityError
+    from datetime import UTC, datetime
+
+    from sqlalchemy import text
+    from sqlalchemy.exc import IntegrityError
+
+    from app.passage_store import insert_contexts, insert_passages
+
+    migrate(database_url)
+    engine = make_engine(database_url)
+    row, contexts = stored(7)
+    when = datetime(2026, 3, 29, 1, 30, tzinfo=UTC)  # the hour Europe's clocks skip
+    with engine.begin() as conn:
+        if conn.dialect.name == "postgresql":
+            conn.execute(text("SET TIME ZONE 'Europe/Berlin'"))
+        insert_contexts(conn, contexts)
+        insert_passages(conn, [{**row, "passed_at": when.replace(tzinfo=None)}])
+    with engine.connect() as conn:
+        stored_at = conn.execute(select(passages_table.c.passed_at)).scalar_one()
+    assert stored_at == when, f"{stored_at} stored for {when}"
+    with pytest.raises(IntegrityError), engine.begin() as conn:
+        insert_passages(conn, [row])
+    engine.dispose()
