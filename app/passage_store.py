@@ -19,7 +19,6 @@ from sqlalchemy import (
     Select,
     cast,
     func,
-    insert,
     literal,
     select,
     true,
@@ -62,10 +61,11 @@ def insert_contexts(conn: Connection, bodies: Mapping[int, dict[str, Any]]) -> N
 
 def insert_passages(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None:
     """Insert passage rows (as :func:`app.passage_codec.encode` gives them, all with the same
-    keys) in the caller's transaction.
-
-    On PostgreSQL through psycopg with ``$n`` placeholders: SQLAlchemy's execution of the
-    43-column insert took as long as the statement itself.
+    keys) in the caller's transaction, through the driver on the caller's connection
+    (SQLAlchemy's execution of the 43-column insert took as long as the statement itself):
+    times bound as :class:`app.orm.UtcTimestamp` binds them (a naive one is UTC; on SQLite
+    integer microseconds since 1970), ``$n`` placeholders on PostgreSQL (psycopg then does not
+    parse the query).
 
     Raises
     ------
@@ -73,15 +73,22 @@ def insert_passages(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None
         If a row's ``id`` or ``(bridge_id, client_passage_id)`` is taken, as SQLAlchemy's
         own insert raises it.
     """
-    if conn.dialect.name != "postgresql":
-        conn.execute(insert(passages_table), rows)
+    keys = tuple(rows[0])
+    dialect = conn.dialect.name
+    sql = _insert_sql(keys, dialect)
+    bind = _sqlite_time if dialect == "sqlite" else _aware
+    values = [tuple(bind(row[k]) for k in keys) for row in rows]
+    db: Any = conn.connection.driver_connection
+    if dialect == "sqlite":
+        import sqlite3
+
+        try:
+            db.executemany(sql, values)
+        except sqlite3.IntegrityError as exc:
+            raise IntegrityError(sql, None, exc) from exc
         return
     from psycopg import RawCursor, errors
 
-    keys = tuple(rows[0])
-    sql = _postgresql_insert(keys)
-    values = [tuple(_aware(row[k]) for k in keys) for row in rows]
-    db: Any = conn.connection.driver_connection
     try:
         with RawCursor(db) as cur:
             if len(values) == 1:  # executemany pipelines: slower for one row
@@ -99,14 +106,23 @@ def _aware(value: Any) -> Any:
     return value
 
 
+def _sqlite_time(value: Any) -> Any:
+    """A datetime as SQLite stores it (:class:`app.orm.UtcTimestamp`: µs since 1970)."""
+    if isinstance(value, datetime):
+        return (_aware(value) - EPOCH) // MICROSECOND
+    return value
+
+
 @functools.cache
-def _postgresql_insert(keys: tuple[str, ...]) -> str:
-    """``INSERT INTO passages`` of the columns ``keys``, with ``$n`` placeholders."""
+def _insert_sql(keys: tuple[str, ...], dialect: str) -> str:
+    """``INSERT INTO passages`` of the columns ``keys`` with the driver's placeholders."""
     unknown = set(keys) - set(passages_table.c.keys())
     if unknown:
         raise ValueError(f"passages has no column {', '.join(sorted(unknown))}")
+    marks = (["?"] * len(keys) if dialect == "sqlite"
+             else [f"${i}" for i in range(1, len(keys) + 1)])
     return (f"INSERT INTO {passages_table.name} ({', '.join(keys)}) "
-            f"VALUES ({', '.join(f'${i}' for i in range(1, len(keys) + 1))})")
+            f"VALUES ({', '.join(marks)})")
 
 
 def contexts(db: Session | Connection, ids: Iterable[int]) -> dict[int, dict[str, Any]]:
