@@ -8,8 +8,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import Engine, create_engine, event, text
+from sqlalchemy import Connection, Engine, create_engine, event, text
 from sqlalchemy.engine import make_url
+from sqlalchemy.exc import DBAPIError
 from sqlalchemy.orm import Session, sessionmaker
 
 #: SQLite busy timeout, ms: the retrain worker process writes job progress concurrently.
@@ -45,6 +46,21 @@ def make_engine(url: str) -> Engine:
         event.listen(engine, "connect", _sqlite_pragmas)
         return engine
     return create_engine(url, **kwargs)
+
+
+@contextmanager
+def driver_connection(conn: Connection, statement: str | None = None) -> Iterator[Any]:
+    """The DBAPI connection under ``conn`` (``sqlite3`` or ``psycopg``), for statements sent
+    to the driver in ``conn``'s transaction; the driver's errors are raised as SQLAlchemy
+    raises them from its own execution (``IntegrityError``, ``OperationalError``, ... with
+    the driver's exception as ``orig``). A broken connection is found by the pool's pre-ping
+    at the next checkout."""
+    dbapi = conn.dialect.loaded_dbapi
+    try:
+        yield conn.connection.driver_connection
+    except dbapi.Error as exc:
+        raise DBAPIError.instance(statement, None, exc, dbapi.Error,
+                                  dialect=conn.dialect) from exc
 
 
 def make_sessionmaker(engine: Engine) -> sessionmaker[Session]:

@@ -45,6 +45,7 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import Session
 
+from app.db import driver_connection
 from app.orm import (
     EPOCH,
     MICROSECOND,
@@ -419,11 +420,12 @@ def add(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None:
     """
     new = hours(rows)
     levels = ((HOURLY, new), (DAILY, coarsen(new, DAY_US)))
-    if conn.dialect.name == "sqlite":
-        for level, parts in levels:
-            _add_sqlite(conn.connection.driver_connection, level, parts)
-    else:
-        _add_postgresql(conn.connection.driver_connection, levels)
+    with driver_connection(conn) as db:
+        if conn.dialect.name == "sqlite":
+            for level, parts in levels:
+                _add_sqlite(db, level, parts)
+        else:
+            _add_postgresql(db, levels)
 
 
 def _add_postgresql(db: Any, levels: Sequence[tuple[Level, Sequence[Rollup]]]) -> None:

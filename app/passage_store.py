@@ -26,10 +26,10 @@ from sqlalchemy import (
     type_coerce,
 )
 from sqlalchemy.dialects import postgresql, sqlite
-from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from app import passage_rollup as rollup
+from app.db import driver_connection
 from app.errors import InvalidInput
 from app.orm import (
     EPOCH,
@@ -70,33 +70,25 @@ def insert_passages(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None
     Raises
     ------
     sqlalchemy.exc.IntegrityError
-        If a row's ``id`` or ``(bridge_id, client_passage_id)`` is taken, as SQLAlchemy's
-        own insert raises it.
+        If a row's ``id`` or ``(bridge_id, client_passage_id)`` is taken (any other driver
+        error as SQLAlchemy's class of it: :func:`app.db.driver_connection`).
     """
     keys = tuple(rows[0])
     dialect = conn.dialect.name
     sql = _insert_sql(keys, dialect)
     bind = _sqlite_time if dialect == "sqlite" else _aware
     values = [tuple(bind(row[k]) for k in keys) for row in rows]
-    db: Any = conn.connection.driver_connection
-    if dialect == "sqlite":
-        import sqlite3
-
-        try:
+    with driver_connection(conn, sql) as db:
+        if dialect == "sqlite":
             db.executemany(sql, values)
-        except sqlite3.IntegrityError as exc:
-            raise IntegrityError(sql, None, exc) from exc
-        return
-    from psycopg import RawCursor, errors
+            return
+        from psycopg import RawCursor
 
-    try:
         with RawCursor(db) as cur:
             if len(values) == 1:  # executemany pipelines: slower for one row
                 cur.execute(sql, values[0])
             else:
                 cur.executemany(sql, values)
-    except errors.IntegrityError as exc:
-        raise IntegrityError(sql, None, exc) from exc
 
 
 def _aware(value: Any) -> Any:
