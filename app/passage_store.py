@@ -26,6 +26,7 @@ from sqlalchemy import (
     type_coerce,
 )
 from sqlalchemy.dialects import postgresql, sqlite
+from sqlalchemy.engine import Dialect
 from sqlalchemy.orm import Session
 
 from app import passage_rollup as rollup
@@ -63,9 +64,8 @@ def insert_passages(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None
     """Insert passage rows (as :func:`app.passage_codec.encode` gives them, all with the same
     keys) in the caller's transaction, through the driver on the caller's connection
     (SQLAlchemy's execution of the 43-column insert took as long as the statement itself):
-    times bound as :class:`app.orm.UtcTimestamp` binds them (a naive one is UTC; on SQLite
-    integer microseconds since 1970), ``$n`` placeholders on PostgreSQL (psycopg then does not
-    parse the query).
+    each value bound by its column type's bind processor, as SQLAlchemy binds it, with the
+    driver's placeholders (``$n`` on PostgreSQL: psycopg then does not parse the query).
 
     Raises
     ------
@@ -74,12 +74,12 @@ def insert_passages(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None
         error as SQLAlchemy's class of it: :func:`app.db.driver_connection`).
     """
     keys = tuple(rows[0])
-    dialect = conn.dialect.name
-    sql = _insert_sql(keys, dialect)
-    bind = _sqlite_time if dialect == "sqlite" else _aware
-    values = [tuple(bind(row[k]) for k in keys) for row in rows]
+    sql, binds = _insert_plan(keys, conn.dialect)
+    values = [tuple(v if bind is None or v is None else bind(v)
+                    for bind, v in zip(binds, (row[k] for k in keys), strict=True))
+              for row in rows]
     with driver_connection(conn, sql) as db:
-        if dialect == "sqlite":
+        if conn.dialect.name == "sqlite":
             db.executemany(sql, values)
             return
         from psycopg import RawCursor
@@ -91,30 +91,18 @@ def insert_passages(conn: Connection, rows: Sequence[Mapping[str, Any]]) -> None
                 cur.executemany(sql, values)
 
 
-def _aware(value: Any) -> Any:
-    """A naive datetime taken as UTC (as ``app.orm.UtcTimestamp`` binds it), else ``value``."""
-    if isinstance(value, datetime) and value.tzinfo is None:
-        return value.replace(tzinfo=UTC)
-    return value
-
-
-def _sqlite_time(value: Any) -> Any:
-    """A datetime as SQLite stores it (:class:`app.orm.UtcTimestamp`: µs since 1970)."""
-    if isinstance(value, datetime):
-        return (_aware(value) - EPOCH) // MICROSECOND
-    return value
-
-
-@functools.cache
-def _insert_sql(keys: tuple[str, ...], dialect: str) -> str:
-    """``INSERT INTO passages`` of the columns ``keys`` with the driver's placeholders."""
+@functools.lru_cache(maxsize=16)
+def _insert_plan(keys: tuple[str, ...], dialect: Dialect) -> tuple[str, tuple[Any, ...]]:
+    """``INSERT INTO passages`` of the columns ``keys`` with the placeholders of
+    ``dialect``'s driver, and each column's bind processor (``None``: the value as is)."""
     unknown = set(keys) - set(passages_table.c.keys())
     if unknown:
         raise ValueError(f"passages has no column {', '.join(sorted(unknown))}")
-    marks = (["?"] * len(keys) if dialect == "sqlite"
+    marks = (["?"] * len(keys) if dialect.name == "sqlite"
              else [f"${i}" for i in range(1, len(keys) + 1)])
-    return (f"INSERT INTO {passages_table.name} ({', '.join(keys)}) "
-            f"VALUES ({', '.join(marks)})")
+    sql = (f"INSERT INTO {passages_table.name} ({', '.join(keys)}) "
+           f"VALUES ({', '.join(marks)})")
+    return sql, tuple(passages_table.c[k].type.bind_processor(dialect) for k in keys)
 
 
 def contexts(db: Session | Connection, ids: Iterable[int]) -> dict[int, dict[str, Any]]:
