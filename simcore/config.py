@@ -264,7 +264,7 @@ TrainConfig = Annotated[
     | Annotated[SprungMassTrain, Tag("sprung_mass")]
     | Annotated[MovingForceTrain, Tag("moving_force")],
     Discriminator(_train_model, custom_error_type="train_model",
-                  custom_error_message="must be one of 'car31', 'sprung_mass', 'moving_force'"),
+                  custom_error_message=f"must be one of {', '.join(map(repr, TRAIN_MODELS))}"),
 ]
 
 

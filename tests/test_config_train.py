@@ -79,3 +79,11 @@ def test_training_names_a_sidecar_key_of_another_train_model(tmp_path):
     with pytest.raises(ValueError, match=r"base_config: invalid config: train.mass_kg = 5750.0: "
                                          r"not a key of train.model = 'car31'"):
         train_surrogate(Path(csv))
+
+
+def test_the_vocabulary_names_every_train_model():
+    import typing
+
+    from simcore.vocabulary import TrainModel
+
+    assert list(TRAIN_MODELS) == list(typing.get_args(TrainModel)), "one name list for both"

@@ -79,14 +79,6 @@ def update_if_status(db: Session | Connection, job_id: str, expected: str,
     ).rowcount)  # type: ignore[attr-defined]
 
 
-def claim_running(session: Session, job_id: str, message: str) -> int:
-    """Set the message of the job if it is still running; rows changed (0 or 1)."""
-    return int(session.execute(
-        update(JobRow).where(JobRow.id == job_id, JobRow.status == "running")
-        .values(message=message)
-    ).rowcount)  # type: ignore[attr-defined]
-
-
 def cancel_if_active(session: Session, job_id: str, unless_message: str,
                      finished_at: datetime) -> int:
     """End the job ``cancelled`` if it is queued or running and its message is not

@@ -244,7 +244,7 @@ def _finish(rt: Runtime, job_id: str, outcome: str, payload: str) -> None:
 def _claim(session: Session, job_id: str) -> bool:
     """Mark a ``running`` job as registering its model (no longer cancellable); ``False``
     when it is not running any more (failed by a restart, cancelled)."""
-    claimed = repo.claim_running(session, job_id, REGISTERING)
+    claimed = repo.update_if_status(session, job_id, "running", {"message": REGISTERING})
     session.commit()
     return bool(claimed)
 
